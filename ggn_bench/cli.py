@@ -1,0 +1,65 @@
+"""The ``ggn-bench`` command line: thin wrappers that parse, call library functions and print.
+
+Each command group lives next to the code it drives (``ggn_bench/<area>/cli.py`` exposes a
+``typer.Typer`` called ``app``) and is mounted here by name, so adding a group is one line.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+from rich.console import Console
+
+from ggn_bench import __version__
+from ggn_bench.errors import GGNError
+
+# group name -> module holding ``app``
+COMMAND_GROUPS: dict[str, str] = {
+    "hands": "ggn_bench.hands.cli",
+}
+
+app = typer.Typer(
+    name="ggn-bench",
+    help="Benchmark for multi-embodiment dexterous grasp generation.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+for _name, _module in COMMAND_GROUPS.items():
+    app.add_typer(importlib.import_module(_module).app, name=_name)
+
+
+@app.command("version")
+def version_cmd() -> None:
+    """Print the package version."""
+    print(__version__)
+
+
+_err = Console(stderr=True, highlight=False)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: user errors become one line on stderr and exit code 2."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except GGNError as exc:
+        _err.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
+        sys.exit(exc.exit_code)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        _err.print("aborted")
+        sys.exit(130)
+    except Exception as exc:  # click usage errors arrive here in non-standalone mode
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise
+
+
+if __name__ == "__main__":
+    main()
