@@ -1,0 +1,120 @@
+"""``ggn-bench hands ...``: list, inspect, ablate, check and register hands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ggn_bench.hands import registry
+from ggn_bench.hands.ablate import ablate_hand
+from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.spec import load_spec
+from ggn_bench.hands.urdf import read_urdf_tree
+
+app = typer.Typer(no_args_is_help=True, help="Robot hands: list, show, ablate, check, add.")
+out = Console(highlight=False)
+
+HandSource = Annotated[
+    Optional[Path],
+    typer.Option("--hand-source", help="Build base hands from the reference URDFs in this folder "
+                 "(the layout of the multi-hand literature) instead of the shipped descriptions."),
+]
+AsJson = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")]
+
+
+@app.command("list")
+def list_cmd(hand_source: HandSource = None, as_json: AsJson = False) -> None:
+    """Every registered hand with its size."""
+    rows = []
+    for e in registry.registered_hands():
+        hand = registry.load_hand(e.name, hand_source)
+        rows.append({"kind": e.kind, **hand.summary()})
+    if as_json:
+        print(json.dumps(rows, indent=2))
+        return
+    t = Table(title="ggn-bench hands")
+    for col in ("name", "kind", "links", "joints", "DoF", "fingers", "source"):
+        t.add_column(col, justify="right" if col in ("links", "joints", "DoF") else "left")
+    for r in rows:
+        fingers = " ".join(f"{f['id']}:{f['name']}" for f in r["fingers"])
+        t.add_row(r["name"], r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers,
+                  r["source"] if r["kind"] != "ablation" else f"ablation of {r['base_hand']}")
+    out.print(t)
+
+
+@app.command("show")
+def show_cmd(name: str, hand_source: HandSource = None, as_json: AsJson = False) -> None:
+    """Details of one hand: joints with limits, fingers, graph."""
+    hand = registry.load_hand(name, hand_source)
+    s = hand.summary()
+    if as_json:
+        print(json.dumps(s, indent=2))
+        return
+    out.print(f"[bold]{s['name']}[/]  {hand.spec.description}")
+    out.print(f"URDF: {s['urdf']}\nsource: {s['source']}\nhash: {s['hash']}")
+    out.print(f"links {s['links']}, joints {s['joints']} ({s['movable_joints']} movable, "
+              f"{len(s['mimic_joints'])} mimic), actuated DoF {s['dof']}, graph nodes {s['graph_nodes']}, "
+              f"palm hub '{s['palm_hub']}'")
+    t = Table(title="actuated joints")
+    for col in ("#", "joint", "lower", "upper", "open", "finger"):
+        t.add_column(col)
+    finger_of = {j: f["id"] for f in s["fingers"] for j in f["joints"]}
+    for i, (j, qo) in enumerate(zip(s["actuated_joints"], s["open_q"])):
+        t.add_row(str(i), j["name"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", f"{qo:.3f}", finger_of.get(j["name"], ""))
+    out.print(t)
+    for f in s["fingers"]:
+        out.print(f"{f['id']} {f['name']}: root joint {f['root_joint']}, tip {f['tip_link']}, joints {', '.join(f['joints'])}")
+    out.print(f"abduction joints (left alone by the squeeze): {', '.join(s['abduction_joints']) or '-'}")
+
+
+@app.command("ablate")
+def ablate_cmd(
+    hand: str,
+    remove: Annotated[list[str], typer.Option("--remove", help="Finger id (F1..) or name; repeatable.")],
+    out_dir: Annotated[Optional[Path], typer.Option("--out", help="Output root (default hands/generated).")] = None,
+    hand_source: HandSource = None,
+) -> None:
+    """Write the URDF and spec of a hand with fingers removed."""
+    from ggn_bench import paths
+
+    spec = registry.get_spec(hand, hand_source)
+    variant = ablate_hand(spec, remove, out_dir or paths.generated_hands_dir())
+    model = HandModel(variant)
+    out.print(f"wrote {variant.spec_path.parent}: {variant.name} with {len(model.link_names)} links, "
+              f"{model.dof} DoF, fingers {' '.join(f.id for f in variant.fingers)}")
+
+
+@app.command("check")
+def check_cmd(path: Path) -> None:
+    """Check a URDF or a spec.yaml: parse, tree, limits, meshes, spec vs URDF, graph."""
+    if path.suffix in (".yaml", ".yml"):
+        model = HandModel(load_spec(path))
+    else:
+        read_urdf_tree(path)
+        model = HandModel(registry.default_spec(path.stem, path.resolve()))
+    s = model.summary()
+    out.print(f"[green]ok[/] {path}: {s['links']} links, {s['joints']} joints, {s['dof']} actuated DoF, "
+              f"{len(s['mimic_joints'])} mimic, {s['graph_nodes']} graph nodes, {len(s['fingers'])} fingers")
+
+
+@app.command("add")
+def add_cmd(
+    name: str,
+    urdf: Annotated[Path, typer.Option("--urdf", help="The hand's URDF.")],
+    spec: Annotated[Optional[Path], typer.Option("--spec", help="A spec.yaml with palm frame, fingers, ...")] = None,
+) -> None:
+    """Register your own hand under NAME (usable everywhere a hand name is)."""
+    s = registry.register_user_hand(name, urdf, spec)
+    out.print(f"registered '{s.name}' -> {s.spec_path}")
+
+
+@app.command("remove")
+def remove_cmd(name: str) -> None:
+    """Unregister a user hand."""
+    registry.unregister_user_hand(name)
+    out.print(f"removed '{name}'")

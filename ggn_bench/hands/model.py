@@ -1,0 +1,466 @@
+"""HandModel: a hand as a kinematic graph with batched, differentiable forward kinematics.
+
+Built from a URDF (parsed by yourdfpy) and a HandSpec. FK runs level by level over the tree,
+so a batch of B grasp states costs one small matrix product per tree depth, in float32 or
+float64, on any device, with gradients. Mimic joints are resolved by a linear map from the
+actuated joints to all movable joints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from collections import defaultdict
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import torch
+import trimesh
+
+from ggn_bench.errors import HandError, URDFError
+from ggn_bench.geometry import axis_angle_to_matrix, pose_to_matrix
+from ggn_bench.hands.spec import HandSpec
+from ggn_bench.hands.urdf import MOVABLE, read_urdf_tree, resolve_mesh_path
+
+JOINT_TYPES = ("fixed", "revolute", "prismatic", "continuous")
+POINTS_PER_LINK = 64
+
+
+@dataclass(frozen=True)
+class KinematicGraph:
+    """Nodes are physical links; edges are joints parent -> child with their attributes.
+
+    A link is a node when it has collision geometry or a movable parent joint (or is the
+    root) and is not excluded by the spec; geometry-free links behind fixed joints (tip
+    frames) are folded into their parent's edge transforms.
+    """
+
+    node_names: tuple[str, ...]
+    node_link_index: np.ndarray  # (N,) index into HandModel.link_names
+    node_depth: np.ndarray  # (N,) edges from the root node
+    node_is_fingertip: np.ndarray  # (N,) bool: a leaf of the graph
+    node_actuated_index: np.ndarray  # (N,) index of the parent joint in the actuated order, -1 if none
+    node_movable_index: np.ndarray  # (N,) index of the parent joint among movable joints, -1 if fixed
+    node_points: np.ndarray  # (N, 64, 3) surface points in the link frame
+    edge_index: np.ndarray  # (2, E) parent node, child node
+    edge_joint: tuple[str, ...]  # (E,) joint names
+    edge_type: np.ndarray  # (E,) index into JOINT_TYPES
+    edge_axis: np.ndarray  # (E, 3) joint axis in the joint frame
+    edge_limits: np.ndarray  # (E, 2) lower, upper (0, 0 for fixed)
+    edge_origin: np.ndarray  # (E, 4, 4) parent-node frame -> joint frame at zero motion
+    palm_hub: int  # node with the highest out-degree
+
+    @property
+    def num_nodes(self) -> int:
+        return len(self.node_names)
+
+    @property
+    def num_edges(self) -> int:
+        return len(self.edge_joint)
+
+
+class HandModel:
+    """A hand ready for batched FK; build with :func:`ggn_bench.hands.load_hand`."""
+
+    def __init__(self, spec: HandSpec, points_per_link: int = POINTS_PER_LINK) -> None:
+        self.spec = spec
+        self.name = spec.name
+        self.urdf_path = Path(spec.urdf)
+        tree = read_urdf_tree(self.urdf_path)
+        self._tree = tree
+        robot = self._load_yourdfpy().robot
+        joints = {j.name: j for j in robot.joints}
+        links = {lk.name: lk for lk in robot.links}
+
+        # Kept part of the tree, in breadth-first order from the root link.
+        root = spec.root_link or tree.root_link
+        if root not in links:
+            raise HandError(f"{spec.spec_path or spec.name}: root_link '{root}' is not in {self.urdf_path}")
+        child_joints: dict[str, list[str]] = defaultdict(list)
+        for j in robot.joints:  # URDF order
+            child_joints[j.parent].append(j.name)
+        order, frontier = [root], [root]
+        while frontier:
+            nxt = []
+            for lk in frontier:
+                for jn in child_joints[lk]:
+                    nxt.append(joints[jn].child)
+            order.extend(nxt)
+            frontier = nxt
+        self.link_names: tuple[str, ...] = tuple(order)
+        self.root_link = root
+        link_idx = {n: i for i, n in enumerate(order)}
+        kept_joints = [j for j in robot.joints if j.child in link_idx and j.child != root]
+        self.joint_names_all = tuple(j.name for j in kept_joints)
+        movable = [j for j in kept_joints if j.type in MOVABLE]
+        self.movable_joint_names: tuple[str, ...] = tuple(j.name for j in movable)
+        actuated = [j for j in movable if j.mimic is None or j.mimic.joint not in {m.name for m in movable}]
+        self.actuated_joint_names: tuple[str, ...] = tuple(j.name for j in actuated)
+        act_idx = {n: i for i, n in enumerate(self.actuated_joint_names)}
+        mov_idx = {n: i for i, n in enumerate(self.movable_joint_names)}
+
+        def limits(j) -> tuple[float, float]:
+            if j.type == "continuous":
+                return (-np.pi, np.pi)
+            return (float(j.limit.lower), float(j.limit.upper))
+
+        self.lower = np.array([limits(j)[0] for j in actuated], dtype=np.float64)
+        self.upper = np.array([limits(j)[1] for j in actuated], dtype=np.float64)
+
+        # Mimic: q_movable = M @ q_actuated + offset (mimic chains resolved).
+        M = np.zeros((len(movable), len(actuated)))
+        off = np.zeros(len(movable))
+
+        def resolve(name: str, depth: int = 0) -> tuple[np.ndarray, float]:
+            if depth > len(movable):
+                raise URDFError(self.urdf_path, f"mimic cycle through joint '{name}'")
+            if name in act_idx:
+                row = np.zeros(len(actuated))
+                row[act_idx[name]] = 1.0
+                return row, 0.0
+            mim = joints[name].mimic
+            row, o = resolve(mim.joint, depth + 1)
+            mult = 1.0 if mim.multiplier is None else float(mim.multiplier)
+            offset = 0.0 if mim.offset is None else float(mim.offset)
+            return mult * row, mult * o + offset
+
+        for j in movable:
+            M[mov_idx[j.name]], off[mov_idx[j.name]] = resolve(j.name)
+        self._mimic_matrix, self._mimic_offset = M, off
+
+        # Per-joint constants for FK, grouped by depth of the child link.
+        depth = {root: 0}
+        for lk in order[1:]:
+            depth[lk] = depth[joints[tree.parent_joint[lk]].parent] + 1
+        self._joint_child = np.array([link_idx[j.child] for j in kept_joints])
+        self._joint_parent = np.array([link_idx[j.parent] for j in kept_joints])
+        self._joint_origin = np.stack([np.asarray(j.origin if j.origin is not None else np.eye(4), float) for j in kept_joints]) if kept_joints else np.zeros((0, 4, 4))
+        axes = []
+        for j in kept_joints:
+            a = np.asarray(j.axis if j.axis is not None else [1.0, 0.0, 0.0], float)
+            axes.append(a / np.linalg.norm(a))
+        self._joint_axis = np.array(axes).reshape(-1, 3)
+        self._joint_type = np.array([JOINT_TYPES.index(j.type) for j in kept_joints], dtype=int)
+        self._joint_movable = np.array([mov_idx.get(j.name, -1) for j in kept_joints], dtype=int)
+        self._levels = []
+        for d in range(1, max(depth.values()) + 1):
+            sel = np.array([i for i, j in enumerate(kept_joints) if depth[j.child] == d])
+            self._levels.append(sel)
+        self._links_urdf = links
+        self._joints_urdf = joints
+        self._depth = depth
+        self._points_per_link = points_per_link
+        self._validate_spec()
+        self.graph = self._build_graph()
+        self._const_cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
+
+    # ---- construction helpers -----------------------------------------------------------
+    def _load_yourdfpy(self):
+        import yourdfpy
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return yourdfpy.URDF.load(
+                    str(self.urdf_path), build_scene_graph=False, load_meshes=False,
+                    filename_handler=lambda f: str(resolve_mesh_path(f, self.urdf_path)),
+                )
+        except Exception as exc:  # yourdfpy raises assorted types on bad content
+            raise URDFError(self.urdf_path, f"yourdfpy could not parse it: {exc}") from None
+
+    def _validate_spec(self) -> None:
+        where = self.spec.spec_path or f"hand '{self.name}'"
+        known_j, known_l = set(self.joint_names_all), set(self.link_names)
+
+        def need(kind: str, names, known) -> None:
+            missing = [n for n in names if n not in known]
+            if missing:
+                raise HandError(f"{where}: {kind} not in {self.urdf_path.name}: {', '.join(missing)}")
+
+        need("finger root joints", [f.root_joint for f in self.spec.fingers], known_j)
+        need("finger tip links", [f.tip_link for f in self.spec.fingers], known_l)
+        need("abduction joints", self.spec.abduction_joints, known_j)
+        need("squeeze link-direction joints", self.spec.squeeze_link_dir_overrides, known_j)
+        need("excluded links", self.spec.excluded_links, known_l)
+        need("open_q joints", self.spec.open_q, set(self.actuated_joint_names))
+        need("contact-candidate links", self.spec.contact_candidates, known_l)
+        for lk in self.spec.excluded_links:
+            j = self._tree.parent_joint.get(lk)
+            if j is not None and j in self.movable_joint_names:
+                raise HandError(f"{where}: excluded link '{lk}' carries movable joint '{j}'")
+
+    def _collision_mesh(self, link_name: str) -> trimesh.Trimesh | None:
+        """The link's collision geometry (visual if it has none) as one mesh in the link frame."""
+        link = self._links_urdf[link_name]
+        parts = []
+        for item in (link.collisions or link.visuals or []):
+            g = item.geometry
+            if g.box is not None:
+                m = trimesh.creation.box(extents=np.asarray(g.box.size, float))
+            elif g.cylinder is not None:
+                m = trimesh.creation.cylinder(radius=float(g.cylinder.radius), height=float(g.cylinder.length), sections=24)
+            elif g.sphere is not None:
+                m = trimesh.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))
+            elif g.mesh is not None:
+                path = resolve_mesh_path(g.mesh.filename, self.urdf_path)
+                try:
+                    m = trimesh.load(str(path), force="mesh", process=False)
+                except Exception as exc:
+                    raise URDFError(self.urdf_path, f"link '{link_name}': cannot read mesh '{path}': {exc}") from None
+                if g.mesh.scale is not None:
+                    m.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), 3))
+            else:
+                continue
+            if item.origin is not None:
+                m.apply_transform(np.asarray(item.origin, float))
+            parts.append(m)
+        if not parts:
+            return None
+        return trimesh.util.concatenate(parts)
+
+    def _sample_link_points(self, link_name: str, mesh: trimesh.Trimesh) -> np.ndarray:
+        """64 evenly spread surface points: dense seeded samples, then farthest-point sampling."""
+        seed = int.from_bytes(hashlib.sha256(link_name.encode()).digest()[:4], "little")
+        dense, _ = trimesh.sample.sample_surface(mesh, 40 * self._points_per_link, seed=seed)
+        return farthest_point_sample(np.asarray(dense), self._points_per_link)
+
+    def _build_graph(self) -> KinematicGraph:
+        excluded = set(self.spec.excluded_links)
+        is_node, meshes = {}, {}
+        for lk in self.link_names:
+            mesh = self._collision_mesh(lk)
+            meshes[lk] = mesh
+            pj = self._tree.parent_joint.get(lk) if lk != self.root_link else None
+            movable = pj is not None and pj in self.movable_joint_names
+            is_node[lk] = lk not in excluded and (lk == self.root_link or mesh is not None or movable)
+        nodes = [lk for lk in self.link_names if is_node[lk]]
+        nidx = {n: i for i, n in enumerate(nodes)}
+        act = {n: i for i, n in enumerate(self.actuated_joint_names)}
+        mov = {n: i for i, n in enumerate(self.movable_joint_names)}
+        edges, ej, et, ea, el, eo = [], [], [], [], [], []
+        for lk in nodes[1:]:
+            jn = self._tree.parent_joint[lk]
+            j = self._joints_urdf[jn]
+            origin = np.asarray(j.origin if j.origin is not None else np.eye(4), float)
+            parent = j.parent
+            while not is_node[parent]:  # fold geometry-free fixed links into the transform
+                pj = self._joints_urdf[self._tree.parent_joint[parent]]
+                origin = np.asarray(pj.origin if pj.origin is not None else np.eye(4), float) @ origin
+                parent = pj.parent
+            edges.append((nidx[parent], nidx[lk]))
+            ej.append(jn)
+            et.append(JOINT_TYPES.index(j.type))
+            ea.append(np.asarray(j.axis if j.axis is not None else [1, 0, 0], float))
+            ei = self.joint_names_all.index(jn)
+            k = self._joint_movable[ei]
+            el.append((0.0, 0.0) if k < 0 else self._limits_movable(jn))
+            eo.append(origin)
+        edge_index = np.array(edges, dtype=int).T.reshape(2, -1)
+        out_deg = np.bincount(edge_index[0], minlength=len(nodes)) if edges else np.zeros(len(nodes), int)
+        depth = np.zeros(len(nodes), int)
+        for (p, c) in edges:  # edges are in BFS order, parents first
+            depth[c] = depth[p] + 1
+        points = []
+        for n in nodes:
+            m = meshes[n]
+            points.append(self._sample_link_points(n, m) if m is not None else np.zeros((self._points_per_link, 3)))
+        pj_of = {n: self._tree.parent_joint.get(n) for n in nodes}
+        return KinematicGraph(
+            node_names=tuple(nodes),
+            node_link_index=np.array([self.link_names.index(n) for n in nodes]),
+            node_depth=depth,
+            node_is_fingertip=(out_deg == 0) & (np.arange(len(nodes)) != 0),
+            node_actuated_index=np.array([act.get(pj_of[n], -1) if n != self.root_link else -1 for n in nodes]),
+            node_movable_index=np.array([mov.get(pj_of[n], -1) if n != self.root_link else -1 for n in nodes]),
+            node_points=np.stack(points).astype(np.float32),
+            edge_index=edge_index,
+            edge_joint=tuple(ej),
+            edge_type=np.array(et, dtype=int),
+            edge_axis=np.array(ea).reshape(-1, 3),
+            edge_limits=np.array(el).reshape(-1, 2),
+            edge_origin=np.array(eo).reshape(-1, 4, 4),
+            palm_hub=int(np.argmax(out_deg)),
+        )
+
+    def _limits_movable(self, joint: str) -> tuple[float, float]:
+        j = self._joints_urdf[joint]
+        if j.type == "continuous":
+            return (-np.pi, np.pi)
+        return (float(j.limit.lower), float(j.limit.upper))
+
+    # ---- sizes and joint-space helpers ------------------------------------------------------
+    @property
+    def dof(self) -> int:
+        """Actuated degrees of freedom (the length of q)."""
+        return len(self.actuated_joint_names)
+
+    @cached_property
+    def open_q(self) -> np.ndarray:
+        """The open-hand configuration: spec values, else 0 clipped into the limits."""
+        q = np.clip(np.zeros(self.dof), self.lower, self.upper)
+        for name, v in self.spec.open_q.items():
+            q[self.actuated_joint_names.index(name)] = v
+        return np.clip(q, self.lower, self.upper)
+
+    def normalize_q(self, q: torch.Tensor) -> torch.Tensor:
+        """Joint angles to [-1, 1] by their URDF limits (fixed-range joints map to 0)."""
+        lo, hi = self._const(q)["lower"], self._const(q)["upper"]
+        span = (hi - lo).clamp_min(1e-9)
+        return torch.where(hi - lo > 1e-9, 2 * (q - lo) / span - 1, torch.zeros_like(q))
+
+    def denormalize_q(self, qn: torch.Tensor) -> torch.Tensor:
+        lo, hi = self._const(qn)["lower"], self._const(qn)["upper"]
+        return lo + (qn + 1) * 0.5 * (hi - lo)
+
+    def full_q(self, q: torch.Tensor) -> torch.Tensor:
+        """Actuated (B, A) -> all movable joints (B, M), mimic joints filled in."""
+        c = self._const(q)
+        return q @ c["mimic"].T + c["mimic_offset"]
+
+    def random_q(self, n: int, seed: int = 0) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        return rng.uniform(self.lower, self.upper, size=(n, self.dof))
+
+    # ---- kinematics -----------------------------------------------------------------------
+    def _const(self, like: torch.Tensor) -> dict[str, torch.Tensor]:
+        key = (like.dtype, like.device)
+        if key not in self._const_cache:
+            def t(a):
+                return torch.as_tensor(np.asarray(a), dtype=like.dtype, device=like.device)
+            self._const_cache[key] = {
+                "origin_R": t(self._joint_origin[:, :3, :3]),
+                "origin_t": t(self._joint_origin[:, :3, 3]),
+                "axis": t(self._joint_axis),
+                "mimic": t(self._mimic_matrix),
+                "mimic_offset": t(self._mimic_offset),
+                "lower": t(self.lower),
+                "upper": t(self.upper),
+                "node_points": t(self.graph.node_points),
+                "palm": t(self.spec.palm_transform),
+                "palm_inv": t(np.linalg.inv(self.spec.palm_transform)),
+            }
+        return self._const_cache[key]
+
+    def forward_kinematics(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
+        """Link frames (B, L, 4, 4) for actuated joints ``q`` (B, A), in ``link_names`` order.
+
+        ``root_pose`` places the root link: (B, 4, 4) or (B, 7) xyz+wxyz; default identity,
+        i.e. frames in the root-link frame."""
+        if q.ndim != 2 or q.shape[1] != self.dof:
+            raise ValueError(f"{self.name}: q must be (B, {self.dof}), got {tuple(q.shape)}")
+        c = self._const(q)
+        B = q.shape[0]
+        qm = torch.cat([self.full_q(q), q.new_zeros(B, 1)], dim=1)  # last column: fixed joints
+        eye = torch.eye(3, dtype=q.dtype, device=q.device)
+        if root_pose is None:
+            R0, t0 = eye.expand(B, 3, 3), q.new_zeros(B, 3)
+        else:
+            T0 = pose_to_matrix(root_pose) if root_pose.shape[-1] == 7 else root_pose
+            R0, t0 = T0[:, :3, :3], T0[:, :3, 3]
+        Rs: list[torch.Tensor | None] = [None] * len(self.link_names)
+        ts: list[torch.Tensor | None] = [None] * len(self.link_names)
+        Rs[0], ts[0] = R0, t0
+        for sel in self._levels:
+            idx = torch.as_tensor(sel)
+            jt = self._joint_type[sel]
+            qj = qm[:, torch.as_tensor(np.where(self._joint_movable[sel] >= 0, self._joint_movable[sel], qm.shape[1] - 1))]
+            axis = c["axis"][idx].expand(B, -1, -1)
+            rot = torch.as_tensor(np.isin(jt, (1, 3)), device=q.device)
+            pri = torch.as_tensor(jt == 2, device=q.device)
+            Rm = axis_angle_to_matrix(axis, torch.where(rot, qj, torch.zeros_like(qj)))
+            tm = axis * torch.where(pri, qj, torch.zeros_like(qj)).unsqueeze(-1)
+            Ro, to = c["origin_R"][idx], c["origin_t"][idx]
+            Rl = Ro @ Rm  # (B, n, 3, 3)
+            tl = (Ro @ tm.unsqueeze(-1)).squeeze(-1) + to
+            Rp = torch.stack([Rs[p] for p in self._joint_parent[sel]], dim=1)
+            tp = torch.stack([ts[p] for p in self._joint_parent[sel]], dim=1)
+            Rc = Rp @ Rl
+            tc = (Rp @ tl.unsqueeze(-1)).squeeze(-1) + tp
+            for k, child in enumerate(self._joint_child[sel]):
+                Rs[child], ts[child] = Rc[:, k], tc[:, k]
+        R = torch.stack(Rs, dim=1)
+        t = torch.stack(ts, dim=1)
+        bottom = torch.tensor([0, 0, 0, 1], dtype=q.dtype, device=q.device).expand(B, len(self.link_names), 1, 4)
+        return torch.cat([torch.cat([R, t.unsqueeze(-1)], dim=-1), bottom], dim=-2)
+
+    def node_frames(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
+        """Frames (B, N, 4, 4) of the graph nodes."""
+        return self.forward_kinematics(q, root_pose)[:, torch.as_tensor(self.graph.node_link_index)]
+
+    def surface_points(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
+        """Each node's 64 surface points in the world frame: (B, N, 64, 3)."""
+        T = self.node_frames(q, root_pose)
+        P = self._const(q)["node_points"]
+        return torch.einsum("bnij,npj->bnpi", T[..., :3, :3], P) + T[..., None, :3, 3]
+
+    def fingertips(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
+        """Fingertip points (B, F, 3) in spec finger order."""
+        T = self.forward_kinematics(q, root_pose)
+        pts = []
+        for f in self.spec.fingers:
+            Tl = T[:, self.link_names.index(f.tip_link)]
+            p = torch.as_tensor(f.tip_point, dtype=q.dtype, device=q.device)
+            pts.append((Tl[:, :3, :3] @ p) + Tl[:, :3, 3])
+        return torch.stack(pts, dim=1)
+
+    def root_pose_from_palm(self, palm_T: torch.Tensor) -> torch.Tensor:
+        """Root-link pose (B, 4, 4) that puts the canonical palm frame at ``palm_T`` (B, 4, 4)."""
+        return palm_T @ self._const(palm_T)["palm_inv"]
+
+    def palm_from_root_pose(self, root_T: torch.Tensor) -> torch.Tensor:
+        return root_T @ self._const(root_T)["palm"]
+
+    def finger_joints(self, finger_id: str) -> tuple[str, ...]:
+        """Movable joints of a finger's subtree, in URDF order."""
+        from ggn_bench.hands.urdf import subtree_links
+
+        f = self.spec.finger(finger_id)
+        child = self._joints_urdf[f.root_joint].child
+        links = subtree_links(self._tree, child)
+        return tuple(j for j in self.movable_joint_names if self._joints_urdf[j].child in links)
+
+    def summary(self) -> dict:
+        """Machine-readable description for ``hands show --json``."""
+        return {
+            "name": self.name,
+            "urdf": str(self.urdf_path),
+            "spec": str(self.spec.spec_path) if self.spec.spec_path else None,
+            "source": self.spec.source,
+            "links": len(self.link_names),
+            "joints": len(self.joint_names_all),
+            "movable_joints": len(self.movable_joint_names),
+            "dof": self.dof,
+            "graph_nodes": self.graph.num_nodes,
+            "palm_hub": self.graph.node_names[self.graph.palm_hub],
+            "actuated_joints": [
+                {"name": n, "lower": float(lo), "upper": float(hi)}
+                for n, lo, hi in zip(self.actuated_joint_names, self.lower, self.upper)
+            ],
+            "mimic_joints": [n for n in self.movable_joint_names if n not in self.actuated_joint_names],
+            "fingers": [
+                {"id": f.id, "name": f.name, "root_joint": f.root_joint, "tip_link": f.tip_link,
+                 "joints": list(self.finger_joints(f.id))}
+                for f in self.spec.fingers
+            ],
+            "abduction_joints": list(self.spec.abduction_joints),
+            "open_q": [float(v) for v in self.open_q],
+            "base_hand": self.spec.base_hand,
+            "hash": self.spec.content_hash(),
+        }
+
+
+def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """Greedy farthest-point subsample of ``points`` (n, 3) to (k, 3); deterministic."""
+    n = len(points)
+    if n <= k:
+        reps = np.resize(np.arange(n), k)
+        return points[reps]
+    chosen = np.empty(k, dtype=int)
+    chosen[0] = start
+    dist = np.linalg.norm(points - points[start], axis=1)
+    for i in range(1, k):
+        chosen[i] = int(np.argmax(dist))
+        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
+    return points[chosen]

@@ -1,0 +1,196 @@
+"""Hand names -> specs and models, in one place for every consumer.
+
+Names resolve in this order: a base hand shipped in ``hands/<name>/spec.yaml``, a hand the
+user registered (``ggn-bench hands add``), or a finger-removal variant ``<hand>_wo_f<k>[_f<j>]``
+of either, generated on first use and regenerated when its base changes. With a hand source
+(``--hand-source PATH`` or ``GGN_HAND_SOURCE``), base hands are built from the literature's
+reference URDFs found there instead of the shipped descriptions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from ggn_bench import paths
+from ggn_bench.errors import HandError
+from ggn_bench.hands.ablate import ablate_hand, variant_name
+from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.spec import SPEC_FILENAME, HandSpec, load_spec
+from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf
+
+VARIANT_RE = re.compile(r"^(?P<base>.+?)_wo_(?P<fingers>f\d+(?:_f\d+)*)$", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class HandEntry:
+    """One registered hand name and where it comes from."""
+
+    name: str
+    kind: str  # "base" | "user" | "ablation"
+    base: str | None = None
+    removed: tuple[str, ...] = ()
+
+
+def _spec_dirs(folder: Path) -> dict[str, Path]:
+    if not folder.is_dir():
+        return {}
+    return {p.parent.name: p for p in sorted(folder.glob(f"*/{SPEC_FILENAME}"))}
+
+
+def base_spec_paths() -> dict[str, Path]:
+    """Shipped base hands (``hands/<name>/spec.yaml``; ``hands/generated`` excluded)."""
+    return {k: v for k, v in _spec_dirs(paths.hands_dir()).items() if k != "generated"}
+
+
+def user_spec_paths() -> dict[str, Path]:
+    return _spec_dirs(paths.user_hands_dir())
+
+
+def hand_source_from_env() -> Path | None:
+    env = os.environ.get("GGN_HAND_SOURCE")
+    return Path(env).expanduser() if env else None
+
+
+def registered_hands() -> list[HandEntry]:
+    """Base and user hands, then each base hand's registered ablations, in a stable order."""
+    entries = [HandEntry(n, "base") for n in base_spec_paths()]
+    entries += [HandEntry(n, "user") for n in user_spec_paths() if n not in base_spec_paths()]
+    for e in list(entries):
+        spec = _load_named_spec(e.name, None)
+        for fid in spec.ablations:
+            f = spec.finger(fid)
+            entries.append(HandEntry(variant_name(e.name, [f]), "ablation", e.name, (f.id,)))
+    return entries
+
+
+def hand_names(group: str = "all") -> list[str]:
+    """Expand a group (``base``, ``ablations``, ``all``) or a comma list into hand names."""
+    entries = registered_hands()
+    groups = {
+        "all": [e.name for e in entries],
+        "base": [e.name for e in entries if e.kind == "base"],
+        "ablations": [e.name for e in entries if e.kind == "ablation"],
+        "user": [e.name for e in entries if e.kind == "user"],
+    }
+    if group in groups:
+        return groups[group]
+    names = [n.strip() for n in group.split(",") if n.strip()]
+    for n in names:
+        get_spec(n)  # raises a clear error for unknown names
+    return names
+
+
+def _load_named_spec(name: str, hand_source: Path | None) -> HandSpec:
+    bases, users = base_spec_paths(), user_spec_paths()
+    if name in bases:
+        spec = load_spec(bases[name])
+        return _from_reference(spec, hand_source) if hand_source else spec
+    if name in users:
+        return load_spec(users[name])
+    known = ", ".join([*bases, *users])
+    raise HandError(
+        f"unknown hand '{name}'; known hands: {known} (and <hand>_wo_f<k> variants); "
+        "see `ggn-bench hands list`"
+    )
+
+
+def _from_reference(spec: HandSpec, hand_source: Path) -> HandSpec:
+    """The same hand built from the literature's URDF in ``hand_source`` (meshes and all)."""
+    if spec.reference is None:
+        raise HandError(f"hand '{spec.name}' names no reference model to take from {hand_source}")
+    src = (Path(hand_source) / spec.reference.urdf).resolve()
+    if not src.is_file():
+        raise HandError(f"{src}: reference URDF for hand '{spec.name}' not found in --hand-source {hand_source}")
+    dst = _source_root(hand_source) / spec.name / f"{spec.name}.urdf"
+    tree = read_urdf_tree(src)
+    rewrite_urdf(tree, dst, root_link=spec.reference.root_link,
+                 header=f"pruned copy of {src.name} for ggn-bench hand '{spec.name}'")
+    return spec.replace(urdf=dst.resolve(), source=f"reference model {src}")
+
+
+def _source_root(hand_source: Path) -> Path:
+    """Generated files for hands built from a hand source, one folder per source."""
+    tag = hashlib.sha256(str(Path(hand_source).resolve()).encode()).hexdigest()[:10]
+    return paths.generated_hands_dir() / f"source-{tag}"
+
+
+def get_spec(name: str, hand_source: Path | None = None) -> HandSpec:
+    """The spec for any hand name, generating finger-removal variants on first use."""
+    hand_source = hand_source or hand_source_from_env()
+    m = VARIANT_RE.match(name)
+    if m and name not in base_spec_paths() and name not in user_spec_paths():
+        base = _load_named_spec(m["base"], hand_source)
+        fingers = [base.finger(f.upper()) for f in m["fingers"].split("_")]
+        canonical = variant_name(base.name, fingers)
+        root = _source_root(hand_source) if hand_source else paths.generated_hands_dir()
+        spec_file = root / canonical / SPEC_FILENAME
+        if spec_file.is_file():
+            existing = load_spec(spec_file)
+            if existing.base_hash == base.content_hash() and Path(existing.urdf).is_file():
+                return existing
+        return ablate_hand(base, [f.id for f in fingers], root)
+    return _load_named_spec(name, hand_source)
+
+
+@lru_cache(maxsize=64)
+def _load_hand_cached(name: str, hand_source: str | None, key: str) -> HandModel:
+    return HandModel(get_spec(name, Path(hand_source) if hand_source else None))
+
+
+def load_hand(name: str, hand_source: Path | None = None) -> HandModel:
+    """A HandModel by name (cached per process; rebuilt when the spec or URDF changes)."""
+    hand_source = hand_source or hand_source_from_env()
+    spec = get_spec(name, hand_source)
+    return _load_hand_cached(name, str(hand_source) if hand_source else None, spec.content_hash())
+
+
+def register_user_hand(name: str, urdf: Path, spec_file: Path | None = None) -> HandSpec:
+    """Register a user's URDF under ``name`` (a spec file gives palm frame, fingers, ...)."""
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name) or VARIANT_RE.match(name):
+        raise HandError(f"invalid hand name '{name}': use letters, digits, '-' and '_' (not '<hand>_wo_f<k>')")
+    if name in base_spec_paths():
+        raise HandError(f"'{name}' is a built-in hand; choose another name")
+    urdf = Path(urdf).resolve()
+    tree = read_urdf_tree(urdf)
+    if spec_file is not None:
+        spec = load_spec(spec_file).replace(name=name, urdf=urdf)
+    else:
+        spec = default_spec(name, urdf, tree)
+    HandModel(spec)  # validate the spec against the URDF before writing anything
+    out = paths.user_hands_dir() / name / SPEC_FILENAME
+    spec.replace(spec_path=out).dump(out)
+    _load_hand_cached.cache_clear()
+    return load_spec(out)
+
+
+def unregister_user_hand(name: str) -> None:
+    path = user_spec_paths().get(name)
+    if path is None:
+        raise HandError(f"no user-registered hand '{name}'")
+    path.unlink()
+    path.parent.rmdir() if not any(path.parent.iterdir()) else None
+
+
+def default_spec(name: str, urdf: Path, tree=None) -> HandSpec:
+    """A usable spec for a bare URDF: fingers = subtrees of the most-branching link, palm frame
+    = that link's frame. Good enough to run; a spec file should refine it."""
+    from ggn_bench.hands.spec import FingerSpec
+
+    tree = tree or read_urdf_tree(urdf)
+    kids: dict[str, list[str]] = {}
+    for child, j in tree.parent_joint.items():
+        kids.setdefault(tree.joints[j].find("parent").get("link"), []).append(child)
+    hub = max(tree.links, key=lambda lk: (len(kids.get(lk, [])), lk == tree.root_link))
+    fingers = []
+    for i, child in enumerate(kids.get(hub, [])):
+        tip = child
+        while kids.get(tip):
+            tip = kids[tip][0]
+        fingers.append(FingerSpec(id=f"F{i + 1}", name=child, root_joint=tree.parent_joint[child], tip_link=tip))
+    return HandSpec(name=name, urdf=urdf, description=f"user hand from {urdf.name}",
+                    source=f"user URDF {urdf}", root_link=tree.root_link, fingers=tuple(fingers))

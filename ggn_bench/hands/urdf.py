@@ -1,0 +1,214 @@
+"""Reading, checking and rewriting URDF files.
+
+yourdfpy parses; this module adds the checks a benchmark needs before trusting a file (each
+failure is one line naming the file, the line where known, and the problem) and the tree
+surgery used by finger ablation and by ``--hand-source`` pruning.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+from lxml import etree
+
+from ggn_bench.errors import URDFError
+from ggn_bench.fileio import atomic_write
+
+MOVABLE = ("revolute", "prismatic", "continuous")
+SUPPORTED = (*MOVABLE, "fixed")
+
+
+@dataclass(frozen=True)
+class URDFTree:
+    """The parsed XML and its kinematic tree, checked."""
+
+    path: Path
+    xml: etree._ElementTree
+    root_link: str
+    parent_joint: dict[str, str]  # child link -> joint name
+    joints: dict[str, etree._Element]
+    links: dict[str, etree._Element]
+
+
+def resolve_mesh_path(filename: str, urdf_path: Path) -> Path:
+    """Resolve a mesh reference (relative, ``file://`` or ``package://NAME/...``).
+
+    ``package://NAME/rest`` is looked up as a folder called NAME among the URDF's ancestors
+    (the usual ROS layout), then as ``rest`` next to the URDF.
+    """
+    base = Path(urdf_path).resolve().parent
+    if filename.startswith("file://"):
+        return Path(filename[len("file://"):])
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://"):].partition("/")
+        for folder in (base, *base.parents):
+            if folder.name == package and (folder / rest).exists():
+                return folder / rest
+            if (folder / package / rest).exists():
+                return folder / package / rest
+        return base / rest
+    p = Path(filename)
+    return p if p.is_absolute() else base / p
+
+
+def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
+    """Parse and check a URDF: XML, names, tree shape, joint limits, mesh files."""
+    path = Path(path)
+    if not path.is_file():
+        raise URDFError(path, "URDF file not found")
+    parser = etree.XMLParser(remove_blank_text=True, remove_comments=False)
+    try:
+        xml = etree.parse(str(path), parser)
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(path, f"malformed XML: {exc.msg}", line=exc.lineno) from None
+    robot = xml.getroot()
+    if robot.tag != "robot":
+        raise URDFError(path, f"root element is <{robot.tag}>, expected <robot>", robot.sourceline)
+
+    links: dict[str, etree._Element] = {}
+    for el in robot.findall("link"):
+        name = el.get("name")
+        if not name:
+            raise URDFError(path, "a <link> has no name", el.sourceline)
+        if name in links:
+            raise URDFError(path, f"duplicate link name '{name}'", el.sourceline)
+        links[name] = el
+    if not links:
+        raise URDFError(path, "no <link> elements")
+
+    joints: dict[str, etree._Element] = {}
+    parent_joint: dict[str, str] = {}
+    children: dict[str, list[str]] = defaultdict(list)
+    for el in robot.findall("joint"):
+        name = el.get("name")
+        if not name:
+            raise URDFError(path, "a <joint> has no name", el.sourceline)
+        if name in joints:
+            raise URDFError(path, f"duplicate joint name '{name}'", el.sourceline)
+        jtype = el.get("type")
+        if jtype not in SUPPORTED:
+            raise URDFError(path, f"joint '{name}' has unsupported type '{jtype}'", el.sourceline)
+        parent_el, child_el = el.find("parent"), el.find("child")
+        if parent_el is None or child_el is None:
+            raise URDFError(path, f"joint '{name}' lacks <parent> or <child>", el.sourceline)
+        parent, child = parent_el.get("link"), child_el.get("link")
+        for role, link in (("parent", parent), ("child", child)):
+            if link not in links:
+                raise URDFError(path, f"joint '{name}' {role} link '{link}' is not defined", el.sourceline)
+        if child in parent_joint:
+            raise URDFError(
+                path, f"link '{child}' has two parent joints ('{parent_joint[child]}', '{name}')",
+                el.sourceline,
+            )
+        if jtype in ("revolute", "prismatic"):
+            limit = el.find("limit")
+            if limit is None or limit.get("lower") is None or limit.get("upper") is None:
+                raise URDFError(path, f"{jtype} joint '{name}' has no <limit lower upper>", el.sourceline)
+            lo, hi = float(limit.get("lower")), float(limit.get("upper"))
+            if not lo <= hi:
+                raise URDFError(path, f"joint '{name}' has lower limit {lo} > upper {hi}", el.sourceline)
+        if jtype in MOVABLE:
+            axis = el.find("axis")
+            if axis is not None:
+                vals = [float(v) for v in axis.get("xyz", "1 0 0").split()]
+                if len(vals) != 3 or sum(v * v for v in vals) < 1e-12:
+                    raise URDFError(path, f"joint '{name}' has a zero or malformed axis", el.sourceline)
+        joints[name] = el
+        parent_joint[child] = name
+        children[parent].append(child)
+
+    for name, el in joints.items():
+        mimic = el.find("mimic")
+        if mimic is not None and mimic.get("joint") not in joints:
+            raise URDFError(path, f"joint '{name}' mimics unknown joint '{mimic.get('joint')}'", mimic.sourceline)
+
+    roots = [n for n in links if n not in parent_joint]
+    if not roots:
+        raise URDFError(path, "kinematic cycle: every link has a parent joint")
+    if len(roots) > 1:
+        raise URDFError(path, f"more than one root link (not a tree): {', '.join(sorted(roots))}")
+    seen, stack = set(), [roots[0]]
+    while stack:
+        n = stack.pop()
+        seen.add(n)
+        stack.extend(children[n])
+    if len(seen) != len(links):
+        cyc = sorted(set(links) - seen)
+        raise URDFError(path, f"kinematic cycle through links: {', '.join(cyc)}")
+
+    if check_meshes:
+        for el in robot.iter("mesh"):
+            fname = el.get("filename")
+            if not fname:
+                raise URDFError(path, "a <mesh> has no filename", el.sourceline)
+            if not resolve_mesh_path(fname, path).is_file():
+                raise URDFError(path, f"mesh file not found: '{fname}'", el.sourceline)
+
+    return URDFTree(path=path.resolve(), xml=xml, root_link=roots[0], parent_joint=parent_joint,
+                    joints=joints, links=links)
+
+
+def subtree_links(tree: URDFTree, link: str) -> set[str]:
+    """``link`` and all its descendants."""
+    kids: dict[str, list[str]] = defaultdict(list)
+    for child, j in tree.parent_joint.items():
+        kids[tree.joints[j].find("parent").get("link")].append(child)
+    out, stack = set(), [link]
+    while stack:
+        n = stack.pop()
+        out.add(n)
+        stack.extend(kids[n])
+    return out
+
+
+def rewrite_urdf(
+    tree: URDFTree,
+    dst: Path,
+    *,
+    root_link: str | None = None,
+    remove_subtrees_at: tuple[str, ...] = (),
+    robot_name: str | None = None,
+    header: str | None = None,
+) -> bytes:
+    """Write a pruned copy of a URDF: keep ``root_link``'s subtree minus the subtrees below the
+    joints in ``remove_subtrees_at``. Mesh paths are rewritten relative to ``dst`` so the copy
+    still finds them; a mimic whose leader is removed becomes an independent joint.
+    Returns the bytes written (deterministic for the same input)."""
+    keep = subtree_links(tree, root_link or tree.root_link)
+    for jname in remove_subtrees_at:
+        if jname not in tree.joints:
+            raise URDFError(tree.path, f"no joint '{jname}' to remove")
+        keep -= subtree_links(tree, tree.joints[jname].find("child").get("link"))
+    xml = etree.fromstring(etree.tostring(tree.xml.getroot()))  # deep copy
+    removed_joints = set()
+    for el in list(xml):
+        if el.tag == "link" and el.get("name") not in keep:
+            xml.remove(el)
+        elif el.tag == "joint" and not (
+            el.find("child").get("link") in keep and el.find("parent").get("link") in keep
+        ):
+            removed_joints.add(el.get("name"))
+            xml.remove(el)
+    for el in list(xml):
+        if el.tag == "transmission":
+            names = {j.get("name") for j in el.findall("joint")}
+            if names & removed_joints:
+                xml.remove(el)
+        elif el.tag == "joint":
+            mimic = el.find("mimic")
+            if mimic is not None and mimic.get("joint") in removed_joints:
+                el.remove(mimic)
+    dst = Path(dst)
+    for el in xml.iter("mesh"):
+        src = resolve_mesh_path(el.get("filename"), tree.path).resolve()
+        el.set("filename", Path(os.path.relpath(src, dst.parent.resolve())).as_posix())
+    if robot_name:
+        xml.set("name", robot_name)
+    if header:
+        xml.addprevious(etree.Comment(f" {header} "))
+    data = etree.tostring(xml.getroottree(), pretty_print=True, xml_declaration=True, encoding="utf-8")
+    atomic_write(dst, data)
+    return data
