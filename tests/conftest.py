@@ -31,6 +31,8 @@ def _isolated_dirs(tmp_path_factory: pytest.TempPathFactory):
 def shared_data() -> Path:
     """../shared/data (or GGN_SHARED_DATA); tests that need it skip with the reason."""
     d = paths.shared_data_dir()
+    if d is None and os.environ.get("GGN_REQUIRE_SHARED_DATA"):
+        pytest.fail("GGN_REQUIRE_SHARED_DATA is set but the reference data was not found")
     if d is None:
         pytest.skip("reference data not found: set GGN_SHARED_DATA or place it at ../shared/data")
     return d

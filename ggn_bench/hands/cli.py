@@ -38,12 +38,19 @@ def list_cmd(hand_source: HandSource = None, as_json: AsJson = False) -> None:
         print(json.dumps(rows, indent=2))
         return
     t = Table(title="ggn-bench hands")
-    for col in ("name", "kind", "links", "joints", "DoF", "fingers", "source"):
-        t.add_column(col, justify="right" if col in ("links", "joints", "DoF") else "left")
+    t.add_column("name", no_wrap=True)
+    t.add_column("kind", no_wrap=True)
+    for col in ("links", "joints", "DoF"):
+        t.add_column(col, justify="right", no_wrap=True, min_width=len(col))
+    t.add_column("fingers")
+    t.add_column("source", overflow="fold")
     for r in rows:
-        fingers = " ".join(f"{f['id']}:{f['name']}" for f in r["fingers"])
-        t.add_row(r["name"], r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers,
-                  r["source"] if r["kind"] != "ablation" else f"ablation of {r['base_hand']}")
+        fingers = " ".join(f["id"] for f in r["fingers"])
+        if r["kind"] == "ablation":
+            source = f"{r['base_hand']} without {' '.join(registry.get_spec(r['name'], hand_source).removed_fingers)}"
+        else:
+            source = Path(r["urdf"]).name
+        t.add_row(r["name"], r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers, source)
     out.print(t)
 
 

@@ -148,6 +148,17 @@ class HandModel:
         for d in range(1, max(depth.values()) + 1):
             sel = np.array([i for i, j in enumerate(kept_joints) if depth[j.child] == d])
             self._levels.append(sel)
+        self._level_tensors = [
+            (
+                sel,
+                torch.as_tensor(sel),
+                torch.as_tensor(self._joint_movable[sel]),
+                torch.as_tensor(np.isin(self._joint_type[sel], (1, 3))),
+                torch.as_tensor(self._joint_type[sel] == 2),
+                [int(p) for p in self._joint_parent[sel]],
+            )
+            for sel in self._levels
+        ]
         self._links_urdf = links
         self._joints_urdf = joints
         self._depth = depth
@@ -362,20 +373,17 @@ class HandModel:
         Rs: list[torch.Tensor | None] = [None] * len(self.link_names)
         ts: list[torch.Tensor | None] = [None] * len(self.link_names)
         Rs[0], ts[0] = R0, t0
-        for sel in self._levels:
-            idx = torch.as_tensor(sel)
-            jt = self._joint_type[sel]
-            qj = qm[:, torch.as_tensor(np.where(self._joint_movable[sel] >= 0, self._joint_movable[sel], qm.shape[1] - 1))]
+        n_mov = qm.shape[1] - 1
+        for sel, idx, mov, rot, pri, parents in self._level_tensors:
+            qj = qm[:, torch.where(mov >= 0, mov, n_mov)]
             axis = c["axis"][idx].expand(B, -1, -1)
-            rot = torch.as_tensor(np.isin(jt, (1, 3)), device=q.device)
-            pri = torch.as_tensor(jt == 2, device=q.device)
             Rm = axis_angle_to_matrix(axis, torch.where(rot, qj, torch.zeros_like(qj)))
             tm = axis * torch.where(pri, qj, torch.zeros_like(qj)).unsqueeze(-1)
             Ro, to = c["origin_R"][idx], c["origin_t"][idx]
             Rl = Ro @ Rm  # (B, n, 3, 3)
             tl = (Ro @ tm.unsqueeze(-1)).squeeze(-1) + to
-            Rp = torch.stack([Rs[p] for p in self._joint_parent[sel]], dim=1)
-            tp = torch.stack([ts[p] for p in self._joint_parent[sel]], dim=1)
+            Rp = torch.stack([Rs[p] for p in parents], dim=1)
+            tp = torch.stack([ts[p] for p in parents], dim=1)
             Rc = Rp @ Rl
             tc = (Rp @ tl.unsqueeze(-1)).squeeze(-1) + tp
             for k, child in enumerate(self._joint_child[sel]):
