@@ -172,6 +172,7 @@ def rewrite_urdf(
     remove_subtrees_at: tuple[str, ...] = (),
     robot_name: str | None = None,
     header: str | None = None,
+    strip_visuals: bool = False,
 ) -> bytes:
     """Write a pruned copy of a URDF: keep ``root_link``'s subtree minus the subtrees below the
     joints in ``remove_subtrees_at``. Mesh paths are rewritten relative to ``dst`` so the copy
@@ -201,6 +202,12 @@ def rewrite_urdf(
             mimic = el.find("mimic")
             if mimic is not None and mimic.get("joint") in removed_joints:
                 el.remove(mimic)
+    if strip_visuals:  # physics-only copy: SAPIEN needs a render device to parse visuals
+        for link in xml.findall("link"):
+            for vis in link.findall("visual"):
+                link.remove(vis)
+        for mat in xml.findall("material"):
+            xml.remove(mat)
     dst = Path(dst)
     for el in xml.iter("mesh"):
         src = resolve_mesh_path(el.get("filename"), tree.path).resolve()

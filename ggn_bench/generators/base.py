@@ -1,0 +1,48 @@
+"""The Generator interface: every method, built-in or plug-in, is called the same way.
+
+Generators know hands and objects but never the simulator. ``prepare`` may cache per
+(hand, object) and is not timed; ``generate`` is timed by the runner (wall time / n).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import trimesh
+
+from ggn_bench.grasp import GraspBatch
+from ggn_bench.hands.model import HandModel
+
+
+class GraspObject(Protocol):
+    """What a generator may read of an object (ObjectAsset satisfies it)."""
+
+    name: str
+    mesh: trimesh.Trimesh
+    points: np.ndarray  # (P, 3) surface points, object frame
+    normals: np.ndarray  # (P, 3) outward
+    convex_parts: list[trimesh.Trimesh]
+
+
+@runtime_checkable
+class Generator(Protocol):
+    name: str
+    version: str  # recorded with every result; bump when outputs change
+
+    def prepare(self, hand: HandModel, obj: GraspObject) -> None: ...
+
+    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch: ...
+
+
+class GeneratorBase:
+    """Convenience base: no-op prepare, options recorded for provenance."""
+
+    name = "base"
+    version = "0"
+
+    def __init__(self, **options: Any) -> None:
+        self.options = options
+
+    def prepare(self, hand: HandModel, obj: GraspObject) -> None:
+        return None

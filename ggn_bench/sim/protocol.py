@@ -1,0 +1,70 @@
+"""Protocol: every physics constant of the perturbation test, hashed into each result row.
+
+Defaults reproduce the evaluation of DRO-Grasp (reused by TRO-Grasp and GraspGraphNet):
+zero gravity, dt 1/100 s with 2 substeps, TGS with 8 position / 0 velocity iterations,
+contact offset 0.01 m, rest offset 0, friction 3 on hand and object, object density
+500 kg/m^3, position drives with stiffness 1000 / damping 200, a squeeze that starts 25 %
+towards the opening limit and drives 15 % towards the closing limit for 100 steps, then
+0.5 * m newtons along +x +y +z -x -y -z for 100 steps each; success when the object ends
+within 2 cm of where the squeeze left it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+PUSH_DIRECTIONS: tuple[tuple[float, float, float], ...] = (
+    (1, 0, 0), (0, 1, 0), (0, 0, 1), (-1, 0, 0), (0, -1, 0), (0, 0, -1),
+)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """Physics and success criterion of one grasp trial (SI units)."""
+
+    dt: float = 0.01
+    substeps: int = 2
+    gravity: float = 0.0  # m/s^2 along -z of the object frame
+    solver: str = "tgs"
+    position_iterations: int = 8
+    velocity_iterations: int = 0
+    contact_offset: float = 0.01
+    rest_offset: float = 0.0
+    friction: float = 3.0  # static and dynamic, hand and object
+    restitution: float = 0.0
+    density: float = 500.0
+    stiffness: float = 1000.0
+    damping: float = 200.0
+    drive_force_limit: float | None = None  # None: each joint's URDF effort limit
+    outer_fraction: float = 0.25  # start q moves this far towards the opening limit
+    inner_fraction: float = 0.15  # drive target moves this far towards the closing limit
+    squeeze_steps: int = 100
+    push_steps: int = 100
+    force_per_mass: float = 0.5  # N per kg of object
+    push_directions: tuple[tuple[float, float, float], ...] = PUSH_DIRECTIONS
+    threshold_m: float = 0.02
+    self_collision: bool = True  # as in Isaac Gym's default for the published protocol
+    max_penetration_mm: float | None = None  # None: protocol success ignores penetration
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["push_directions"] = [list(v) for v in self.push_directions]
+        return d
+
+    @property
+    def hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+    def replace(self, **changes: Any) -> Protocol:
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Protocol:
+        d = dict(d)
+        if "push_directions" in d:
+            d["push_directions"] = tuple(tuple(float(x) for x in v) for v in d["push_directions"])
+        return cls(**d)

@@ -1,0 +1,207 @@
+"""The perturbation test in SAPIEN 3 on the CPU.
+
+One fresh PhysX scene per trial, so a trial's outcome depends only on its grasp (never on
+the trials before it): results are identical across runs, chunk orders and worker counts.
+The parsed hand (a physics-only URDF copy, since parsing visuals needs a render device) is
+reused across trials; building a scene costs about a millisecond.
+
+Facts of SAPIEN 3.0.x this relies on: ``get_active_joints()`` is not in URDF order (joints are
+mapped by name); forces from ``add_force_torque`` are cleared after every ``scene.step()``
+(they are re-applied every substep); drive force limits are set explicitly; every movable
+joint, mimic joints included, is driven to its own target (mimic targets from the linear
+mimic map), so coupling does not depend on SAPIEN's tendon support.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol as TypingProtocol
+
+import numpy as np
+import torch
+import trimesh
+
+from ggn_bench import paths
+from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf
+from ggn_bench.sim.penetration import part_planes, penetration_depth
+from ggn_bench.sim.protocol import Protocol
+from ggn_bench.sim.squeeze import squeeze_targets
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # "Failed to find system libvulkan": harmless on the CPU
+    import sapien
+
+
+class SimObject(TypingProtocol):
+    """What the simulator needs of an object (ObjectAsset satisfies it)."""
+
+    name: str
+    convex_parts: list[trimesh.Trimesh]
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    success: bool
+    final_displacement_m: float
+    squeeze_displacement_m: float
+    penetration_mm: float
+    contact_links: int
+    sim_seconds: float
+
+
+def physics_urdf(hand: HandModel) -> Path:
+    """A copy of the hand's URDF without visuals, cached by content hash."""
+    digest = hashlib.sha256(Path(hand.urdf_path).read_bytes()).hexdigest()[:16]
+    dst = paths.cache_dir() / "sim-urdf" / f"{hand.name}-{digest}" / f"{hand.name}.urdf"
+    if not dst.is_file():
+        rewrite_urdf(read_urdf_tree(hand.urdf_path), dst, root_link=hand.root_link, strip_visuals=True)
+    return dst
+
+
+def _configure(protocol: Protocol) -> None:
+    px = sapien.physx
+    px.set_scene_config(
+        gravity=np.array([0.0, 0.0, -protocol.gravity], dtype=np.float32),
+        enable_tgs=protocol.solver == "tgs",
+        enable_enhanced_determinism=True,
+        enable_pcm=True,
+    )
+    px.set_body_config(
+        solver_position_iterations=protocol.position_iterations,
+        solver_velocity_iterations=protocol.velocity_iterations,
+    )
+    px.set_shape_config(contact_offset=protocol.contact_offset, rest_offset=protocol.rest_offset)
+    px.set_default_material(protocol.friction, protocol.friction, protocol.restitution)
+
+
+class GraspEvaluator:
+    """Runs trials of one hand on one object under one protocol."""
+
+    def __init__(self, hand: HandModel, obj: SimObject, protocol: Protocol | None = None) -> None:
+        self.hand = hand
+        self.obj = obj
+        self.protocol = protocol or Protocol()
+        self._urdf = str(physics_urdf(hand))
+        self._parts = [np.asarray(p.vertices, dtype=np.float32) for p in obj.convex_parts]
+        self._planes = part_planes(list(obj.convex_parts))
+        self._efforts = self._urdf_efforts()
+
+    def _urdf_efforts(self) -> dict[str, float]:
+        tree = read_urdf_tree(self.hand.urdf_path, check_meshes=False)
+        out = {}
+        for name, el in tree.joints.items():
+            lim = el.find("limit")
+            out[name] = float(lim.get("effort", 10.0)) if lim is not None else 10.0
+        return out
+
+    # ---- scene -----------------------------------------------------------------------------
+    def _build_scene(self, root_T: np.ndarray):
+        p = self.protocol
+        _configure(p)
+        scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
+        scene.set_timestep(p.dt / p.substeps)
+        material = sapien.physx.PhysxMaterial(p.friction, p.friction, p.restitution)
+
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = True
+        loader.set_material(p.friction, p.friction, p.restitution)
+        art_builders, _, _ = loader.parse(self._urdf)
+        builder = art_builders[0]
+        for lb in builder.link_builders:
+            lb.visual_records = []
+            if not p.self_collision:
+                lb.collision_groups = [1, 1, 1 << 17, 0]
+        robot = builder.build()
+        robot.set_root_pose(sapien.Pose(root_T.astype(np.float32)))
+
+        entity = sapien.Entity()
+        entity.name = "object"
+        body = sapien.physx.PhysxRigidDynamicComponent()
+        for verts in self._parts:
+            shape = sapien.physx.PhysxCollisionShapeConvexMesh(
+                vertices=verts, scale=np.ones(3, dtype=np.float32), material=material
+            )
+            shape.set_density(p.density)
+            body.attach(shape)
+        entity.add_component(body)
+        entity.set_pose(sapien.Pose())
+        scene.add_entity(entity)
+        return scene, robot, body
+
+    def _drive(self, robot, joint_values: dict[str, float], targets: dict[str, float]) -> None:
+        p = self.protocol
+        joints = robot.get_active_joints()
+        qpos = np.zeros(len(joints), dtype=np.float32)
+        for i, j in enumerate(joints):
+            force = p.drive_force_limit if p.drive_force_limit is not None else self._efforts.get(j.name, 10.0)
+            j.set_drive_property(p.stiffness, p.damping, force, "force")
+            j.set_drive_target(float(targets[j.name]))
+            j.set_drive_velocity_target(0.0)
+            qpos[i] = joint_values[j.name]
+        robot.set_qpos(qpos)
+        robot.set_qvel(np.zeros_like(qpos))
+
+    def _contact_links(self, scene, body) -> int:
+        links = set()
+        for c in scene.get_contacts():
+            bodies = c.bodies
+            if body not in bodies:
+                continue
+            other = bodies[1] if bodies[0] is body else bodies[0]
+            if any(pt.separation < 1e-3 for pt in c.points):
+                links.add(other.entity.name)
+        return len(links)
+
+    # ---- trials ----------------------------------------------------------------------------
+    def penetration_mm(self, q: np.ndarray, root_T: np.ndarray) -> np.ndarray:
+        """Max depth (mm) of the hand's surface points inside the object, per grasp."""
+        pts = self.hand.surface_points(torch.as_tensor(q, dtype=torch.float64),
+                                       torch.as_tensor(root_T, dtype=torch.float64)).numpy()
+        return penetration_depth(pts, self._planes).reshape(len(q), -1).max(axis=1) * 1000.0
+
+    def run(self, q: np.ndarray, root_T: np.ndarray) -> list[TrialResult]:
+        """Trials for grasps q (n, J) with root-link poses root_T (n, 4, 4) in the object frame."""
+        q = np.asarray(q, dtype=np.float64).reshape(-1, self.hand.dof)
+        root_T = np.asarray(root_T, dtype=np.float64).reshape(-1, 4, 4)
+        p = self.protocol
+        outer, inner, _ = squeeze_targets(self.hand, q, root_T, p.outer_fraction, p.inner_fraction)
+        full_outer = self.hand.full_q(torch.as_tensor(outer)).numpy()
+        full_inner = self.hand.full_q(torch.as_tensor(inner)).numpy()
+        pen = self.penetration_mm(q, root_T)
+        names = self.hand.movable_joint_names
+        results = []
+        for i in range(len(q)):
+            t0 = time.perf_counter()
+            scene, robot, body = self._build_scene(root_T[i])
+            self._drive(robot, dict(zip(names, full_outer[i])), dict(zip(names, full_inner[i])))
+            start = np.asarray(body.entity.pose.p, dtype=np.float64)
+            for _ in range(p.squeeze_steps * p.substeps):
+                scene.step()
+            after_squeeze = np.asarray(body.entity.pose.p, dtype=np.float64)
+            contacts = self._contact_links(scene, body)
+            force = p.force_per_mass * body.mass
+            for direction in p.push_directions:
+                f = (force * np.asarray(direction, dtype=np.float32)).astype(np.float32)
+                for _ in range(p.push_steps * p.substeps):
+                    body.add_force_torque(f, np.zeros(3, dtype=np.float32))
+                    scene.step()
+            end = np.asarray(body.entity.pose.p, dtype=np.float64)
+            final = float(np.linalg.norm(end - after_squeeze))
+            squeeze = float(np.linalg.norm(after_squeeze - start))
+            ok = bool(np.isfinite(final) and final <= p.threshold_m)
+            if p.max_penetration_mm is not None:
+                ok = ok and pen[i] <= p.max_penetration_mm
+            results.append(TrialResult(
+                success=ok,
+                final_displacement_m=final if np.isfinite(final) else float("inf"),
+                squeeze_displacement_m=squeeze,
+                penetration_mm=float(pen[i]),
+                contact_links=contacts,
+                sim_seconds=time.perf_counter() - t0,
+            ))
+        return results

@@ -1,0 +1,186 @@
+"""ResultsStore: one Parquet row per trial under ``results/<run_id>/``, append-only, resumable.
+
+A run is identified by everything that changes what a trial means (method, its version and
+options, protocol, seed, grasps per pair), not by which hands and objects were asked for, so
+``run --hand allegro`` and a later ``run --hand shadow`` fill the same run. Trials are written
+per (hand, object) chunk, atomically (temporary file + rename): a killed run loses at most
+the chunks in flight, and a rerun skips every chunk already on disk, so no row is duplicated.
+
+Layout::
+
+    results/<run_id>/meta.json                      RunMeta (written once, checked on reopen)
+    results/<run_id>/chunks/<hand>/<object>.parquet one chunk = all trials of a (hand, object)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ggn_bench.errors import GGNError
+from ggn_bench.fileio import atomic_write
+
+SCHEMA_VERSION = 1
+
+# One row per trial. Columns a report may rely on.
+TRIAL_SCHEMA = pa.schema(
+    [
+        ("run_id", pa.string()),
+        ("method", pa.string()),
+        ("hand", pa.string()),
+        ("hand_hash", pa.string()),
+        ("object", pa.string()),
+        ("object_hash", pa.string()),
+        ("protocol_hash", pa.string()),
+        ("seed", pa.int64()),
+        ("grasp_index", pa.int64()),
+        ("palm_pose", pa.list_(pa.float64())),  # 7: xyz + wxyz, palm frame in the object frame
+        ("q", pa.list_(pa.float64())),  # actuated joints, radians, hand order
+        ("seconds_per_grasp", pa.float64()),  # generation wall time / n, measured by the runner
+        ("success", pa.bool_()),  # protocol success (final displacement <= threshold)
+        ("final_displacement_m", pa.float64()),
+        ("squeeze_displacement_m", pa.float64()),
+        ("penetration_mm", pa.float64()),  # max depth of hand surface points in the object, at the given grasp
+        ("contact_links", pa.int64()),  # hand links touching the object after the squeeze
+        ("sim_seconds", pa.float64()),
+        ("failure", pa.string()),  # null when the trial ran; else why it could not (generator error, NaN, ...)
+    ]
+)
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What a run is; hashed into its id. Provenance fields are recorded but not hashed."""
+
+    method: str
+    method_version: str
+    options: dict[str, Any]
+    protocol: dict[str, Any]
+    protocol_hash: str
+    seed: int
+    grasps: int
+    # provenance
+    created: str = ""
+    packages: dict[str, str] = field(default_factory=dict)
+    git_commit: str = ""
+    machine: dict[str, Any] = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+
+    def identity(self) -> dict[str, Any]:
+        return {
+            "method": self.method, "method_version": self.method_version,
+            "options": self.options, "protocol_hash": self.protocol_hash,
+            "seed": self.seed, "grasps": self.grasps, "schema_version": self.schema_version,
+        }
+
+    @property
+    def run_id(self) -> str:
+        digest = hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:8]
+        return f"{_slug(self.method)}-s{self.seed}-n{self.grasps}-{digest}"
+
+
+def _slug(text: str) -> str:
+    """A file-name-safe version of a hand or object name (object names may contain '/')."""
+    return re.sub(r"[^A-Za-z0-9_.+-]+", "~", text)
+
+
+class Run:
+    """An open run folder."""
+
+    def __init__(self, path: Path, meta: RunMeta) -> None:
+        self.path = Path(path)
+        self.meta = meta
+
+    @property
+    def run_id(self) -> str:
+        return self.path.name
+
+    def chunk_path(self, hand: str, obj: str) -> Path:
+        return self.path / "chunks" / _slug(hand) / f"{_slug(obj)}.parquet"
+
+    def has_chunk(self, hand: str, obj: str) -> bool:
+        return self.chunk_path(hand, obj).is_file()
+
+    def write_chunk(self, hand: str, obj: str, rows: pd.DataFrame) -> Path:
+        """Write all trials of one (hand, object) atomically; refuses to overwrite."""
+        path = self.chunk_path(hand, obj)
+        if path.exists():
+            raise GGNError(f"{path}: chunk already written; results are append-only")
+        table = pa.Table.from_pandas(rows[TRIAL_SCHEMA.names], schema=TRIAL_SCHEMA, preserve_index=False)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        atomic_write(path, sink.getvalue().to_pybytes())
+        return path
+
+    def read(self) -> pd.DataFrame:
+        return read_chunks(self.path)
+
+
+def open_run(root: Path, meta: RunMeta) -> Run:
+    """Create ``root/<run_id>`` or reopen it (checking that it is the same run)."""
+    path = Path(root) / meta.run_id
+    meta_file = path / "meta.json"
+    if meta_file.is_file():
+        old = load_meta(path)
+        if old.identity() != meta.identity():
+            raise GGNError(f"{meta_file}: exists with a different configuration")
+        return Run(path, old)
+    atomic_write(meta_file, json.dumps(dataclasses.asdict(meta), indent=2, sort_keys=True).encode())
+    return Run(path, meta)
+
+
+def load_meta(run_dir: Path) -> RunMeta:
+    meta_file = Path(run_dir) / "meta.json"
+    try:
+        d = json.loads(meta_file.read_text())
+        return RunMeta(**d)
+    except FileNotFoundError:
+        raise GGNError(f"{run_dir}: not a results run (no meta.json)") from None
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise GGNError(f"{meta_file}: unreadable run metadata ({exc})") from None
+
+
+def read_chunks(run_dir: Path) -> pd.DataFrame:
+    """All trial rows of a run; a damaged chunk is an error naming the file."""
+    files = sorted((Path(run_dir) / "chunks").glob("*/*.parquet"))
+    frames = []
+    for f in files:
+        try:
+            frames.append(pq.read_table(f, schema=TRIAL_SCHEMA).to_pandas())
+        except Exception as exc:  # pyarrow raises several types for damaged files
+            raise GGNError(f"{f}: unreadable results chunk ({exc}); delete it and rerun to redo it") from None
+    if not frames:
+        return TRIAL_SCHEMA.empty_table().to_pandas()
+    return pd.concat(frames, ignore_index=True)
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Expand arguments into run folders: a run folder itself, or a folder of runs."""
+    runs: list[Path] = []
+    for p in paths:
+        p = Path(p)
+        if (p / "meta.json").is_file():
+            runs.append(p)
+        elif p.is_dir():
+            runs.extend(sorted(d for d in p.iterdir() if (d / "meta.json").is_file()))
+        else:
+            raise GGNError(f"{p}: no such results folder")
+    return runs
+
+
+def load_results(paths: list[Path]) -> tuple[pd.DataFrame, dict[str, RunMeta]]:
+    """Rows and metadata of every run under ``paths`` (what ``report`` and ``check`` read)."""
+    runs = find_runs(paths)
+    metas = {r.name: load_meta(r) for r in runs}
+    frames = [read_chunks(r) for r in runs]
+    df = pd.concat(frames, ignore_index=True) if frames else TRIAL_SCHEMA.empty_table().to_pandas()
+    return df, metas
