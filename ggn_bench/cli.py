@@ -27,8 +27,19 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+# top-level command name -> "module:function"
+COMMANDS: dict[str, str] = {
+    "run": "ggn_bench.run_cli:run_command",
+    "methods": "ggn_bench.run_cli:methods_command",
+    "report": "ggn_bench.report_cli:report_command",
+    "check": "ggn_bench.report_cli:check_command",
+}
+
 for _name, _module in COMMAND_GROUPS.items():
     app.add_typer(importlib.import_module(_module).app, name=_name)
+for _name, _target in COMMANDS.items():
+    _mod, _, _fn = _target.partition(":")
+    app.command(_name)(getattr(importlib.import_module(_mod), _fn))
 
 
 @app.command("version")

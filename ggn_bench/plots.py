@@ -1,0 +1,101 @@
+"""Figures of the report: success per hand (with Wilson error bars) and a per-object heat map.
+
+Drawn on ``matplotlib.figure.Figure`` with the Agg canvas directly, never through pyplot, so
+importing this module changes no global backend and the same data gives the same PNG.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ggn_bench.errors import GGNError
+from ggn_bench.report import hand_sort_key, trials_frame
+from ggn_bench.stats import wilson_interval
+from ggn_bench.store import RunMeta
+
+DPI = 120
+_PNG_METADATA = {"Software": None}  # no version string: bytes depend on the data only
+_HEAT = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")  # grey: pair not run
+
+
+def _trials(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> pd.DataFrame:
+    tr = trials_frame(df, metas)
+    if tr.empty:
+        raise GGNError(f"{out_png}: no trials to plot")
+    return tr
+
+
+def _save(fig: Figure, out_png: Path) -> Path:
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fig.savefig(out_png, dpi=DPI, metadata=_PNG_METADATA)
+    return out_png
+
+
+def plot_success(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> Path:
+    """Grouped bars: success rate per hand, one bar per method, 95% Wilson error bars."""
+    tr = _trials(df, metas, out_png)
+    hands = sorted(tr["hand"].unique(), key=hand_sort_key)
+    labels = sorted(tr["label"].unique())
+    counts = tr.groupby(["label", "hand"])["ok"].agg(["sum", "size"])
+    fig = Figure(figsize=(max(6.0, 0.9 * len(hands) * max(1, len(labels)) ** 0.5 + 3), 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    width = 0.8 / len(labels)
+    x = np.arange(len(hands))
+    for i, label in enumerate(labels):
+        rate, lo, hi = _rates_with_errors(counts, label, hands)
+        ax.bar(x + (i - (len(labels) - 1) / 2) * width, rate, width, yerr=[lo, hi], capsize=2, label=label)
+    ax.set_xticks(x, hands, rotation=30 if len(hands) > 4 else 0, ha="right" if len(hands) > 4 else "center")
+    ax.set_ylim(0, 100)
+    ax.set_ylabel("Success rate (%)")
+    ax.set_title("Success per hand (95% Wilson intervals)")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _save(fig, out_png)
+
+
+def _rates_with_errors(counts: pd.DataFrame, label: str, hands: list[str]) -> tuple[np.ndarray, ...]:
+    rate, lo, hi = (np.full(len(hands), np.nan) for _ in range(3))
+    for j, hand in enumerate(hands):
+        if (label, hand) not in counts.index:
+            continue
+        k, n = (int(v) for v in counts.loc[(label, hand), ["sum", "size"]])
+        w_lo, w_hi = wilson_interval(k, n)
+        rate[j] = 100.0 * k / n
+        lo[j], hi[j] = rate[j] - 100.0 * w_lo, 100.0 * w_hi - rate[j]
+    return rate, np.nan_to_num(lo), np.nan_to_num(hi)
+
+
+def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> Path:
+    """Heat map of success % (object x hand), one panel per method; grey = not run."""
+    tr = _trials(df, metas, out_png)
+    hands = sorted(tr["hand"].unique(), key=hand_sort_key)
+    objects = sorted(tr["object"].unique())
+    labels = sorted(tr["label"].unique())
+    rates = tr.groupby(["label", "object", "hand"])["ok"].mean() * 100.0
+    fig = Figure(figsize=(2.5 + (0.5 * len(hands) + 0.5) * len(labels), 2.0 + 0.25 * len(objects)),
+                 layout="constrained")
+    axes = fig.subplots(1, len(labels), squeeze=False)[0]
+    image = None
+    for ax, label in zip(axes, labels, strict=True):
+        grid = rates.loc[label].unstack("hand").reindex(index=objects, columns=hands).to_numpy(dtype=float)
+        image = ax.imshow(np.ma.masked_invalid(grid), vmin=0, vmax=100, cmap=_HEAT, aspect="auto")
+        ax.set_xticks(range(len(hands)), hands, rotation=45, ha="right", fontsize="small")
+        ax.set_yticks(range(len(objects)), objects if ax is axes[0] else [], fontsize="small")
+        ax.set_title(label, fontsize="medium")
+    fig.colorbar(image, ax=list(axes), label="Success rate (%)")
+    return _save(fig, out_png)
+
+
+def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path) -> list[Path]:
+    """Both figures into ``out_dir`` (``success.png``, ``per_object.png``)."""
+    out_dir = Path(out_dir)
+    return [plot_success(df, metas, out_dir / "success.png"),
+            plot_per_object(df, metas, out_dir / "per_object.png")]

@@ -1,0 +1,495 @@
+"""The paper's tables, built from the results store and rendered to Markdown, LaTeX, CSV, JSON, HTML.
+
+Everything here reads the ``(DataFrame, {run_id: RunMeta})`` pair that
+:func:`ggn_bench.store.load_results` returns and nothing else, so a table can always be
+rebuilt from committed results without hands, objects, simulators or generators.
+
+Tables are plain :class:`Table` values (title, columns, rows of strings, notes); each output
+format is one function in :data:`RENDERERS`, so adding a table or a format touches one place.
+
+Counting rule used everywhere: a trial with a non-null ``failure`` (generator raised, NaN
+grasp, timeout) counts as a failure, whatever its ``success`` column says.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import html
+import io
+import json
+import math
+import re
+from collections import defaultdict
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ggn_bench.errors import GGNError
+from ggn_bench.stats import bootstrap_rate_interval, wilson_interval
+from ggn_bench.store import RunMeta
+
+PENETRATION_LIMIT_MM = 5.0
+BASE_HAND_ORDER = ("barrett", "allegro", "shadow", "leap")
+MISSING = "-"
+TOP_FAILURE_REASONS = 5
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table, already formatted: every renderer prints these strings as they are."""
+
+    title: str
+    columns: list[str]
+    rows: list[list[str]]
+    notes: list[str] = field(default_factory=list)
+    key_columns: int = 1  # leading columns that name the row (left-aligned)
+
+    def as_dict(self) -> dict[str, object]:
+        return {"title": self.title, "columns": self.columns, "rows": self.rows, "notes": self.notes}
+
+
+# --------------------------------------------------------------------------------------------
+# names
+
+
+def base_hand(hand: str) -> str:
+    """``allegro_wo_f2`` -> ``allegro``; a base hand is its own base."""
+    return hand.split("_wo_", 1)[0]
+
+
+def is_ablated(hand: str) -> bool:
+    return "_wo_" in hand
+
+
+def hand_sort_key(hand: str) -> tuple[int, str, int, int, str]:
+    """Paper order: barrett, allegro, shadow, leap, then others; each base before its variants."""
+    base = base_hand(hand)
+    rank = BASE_HAND_ORDER.index(base) if base in BASE_HAND_ORDER else len(BASE_HAND_ORDER)
+    suffix = hand[len(base):]
+    finger = re.fullmatch(r"_wo_f(\d+)", suffix)
+    return (rank, base, 1 if suffix else 0, int(finger.group(1)) if finger else -1, suffix)
+
+
+def _options_text(options: Mapping[str, object]) -> str:
+    return ", ".join(f"{k}={json.dumps(v, sort_keys=True)}" for k, v in sorted(options.items()))
+
+
+# What tells apart two runs of one method, in the order it is shown in their labels.
+_DISTINGUISHERS: tuple[Callable[[RunMeta], str], ...] = (
+    lambda m: m.method_version,
+    lambda m: _options_text(m.options) or "default options",
+    lambda m: f"seed {m.seed}",
+    lambda m: f"{m.grasps} grasps",
+    lambda m: f"protocol {m.protocol_hash}",
+)
+
+
+def run_labels(metas: Mapping[str, RunMeta]) -> dict[str, str]:
+    """Row label per run: the method name, plus what differs when two runs share a method."""
+    by_method: dict[str, list[str]] = defaultdict(list)
+    for rid in sorted(metas):
+        by_method[metas[rid].method].append(rid)
+    labels: dict[str, str] = {}
+    for method, rids in by_method.items():
+        parts: dict[str, list[str]] = {rid: [] for rid in rids}
+        for describe in _DISTINGUISHERS if len(rids) > 1 else ():
+            values = {rid: describe(metas[rid]) for rid in rids}
+            if len(set(values.values())) > 1:
+                for rid in rids:
+                    parts[rid].append(values[rid])
+        for rid in rids:
+            labels[rid] = f"{method} [{', '.join(parts[rid])}]" if parts[rid] else method
+    seen: dict[str, int] = defaultdict(int)
+    for label in labels.values():
+        seen[label] += 1
+    return {rid: (f"{lab} ({rid})" if seen[lab] > 1 else lab) for rid, lab in labels.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# trials
+
+
+def trials_frame(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame:
+    """Trial rows with ``label`` (the table row they belong to) and ``ok`` (failures count False).
+
+    Rows are tied to their run by the ``run_id`` column, which is looked up both as a folder
+    name and as the id the metadata hashes to, so a renamed run folder still reports.
+    """
+    refuse_duplicate_trials(df)
+    by_folder = run_labels(metas)
+    lookup = dict(by_folder)
+    lookup.update({metas[rid].run_id: lab for rid, lab in by_folder.items()})
+    ran = df["failure"].isna()
+    return pd.DataFrame(
+        {
+            "label": df["run_id"].map(lookup).fillna(df["method"]).astype(str),
+            "hand": df["hand"].astype(str),
+            "object": df["object"].astype(str),
+            "ok": success_flags(df),
+            "ran": ran,
+            "penetration_mm": pd.to_numeric(df["penetration_mm"]),
+            "seconds_per_grasp": pd.to_numeric(df["seconds_per_grasp"]),
+            "failure": df["failure"],
+            "palm_pose": df["palm_pose"],
+            "q": df["q"],
+        }
+    )
+
+
+def success_flags(df: pd.DataFrame) -> pd.Series:
+    """Per trial: it ran (no ``failure``) and succeeded. The one counting rule of report and check."""
+    return df["success"].fillna(False).astype(bool) & df["failure"].isna()
+
+
+def refuse_duplicate_trials(df: pd.DataFrame) -> None:
+    dup = df.duplicated(["run_id", "hand", "object", "grasp_index"])
+    if dup.any():
+        rid = df.loc[dup, "run_id"].iloc[0]
+        raise GGNError(f"{rid}: the same trials appear twice (was one run given twice?)")
+
+
+def _with_penetration_limit(tr: pd.DataFrame) -> pd.DataFrame:
+    """Success redefined as success AND penetration <= limit (unknown penetration fails)."""
+    out = tr.copy()
+    out["ok"] = tr["ok"] & (tr["penetration_mm"] <= PENETRATION_LIMIT_MM)
+    return out
+
+
+def _counts(tr: pd.DataFrame, keys: list[str]) -> dict[tuple[str, ...], tuple[int, int]]:
+    """(k, n) per group: successes and trials."""
+    agg = tr.groupby(keys, sort=False)["ok"].agg(["sum", "size"])
+    return {(idx if isinstance(idx, tuple) else (idx,)): (int(s), int(n))
+            for idx, s, n in zip(agg.index, agg["sum"], agg["size"], strict=True)}
+
+
+def _hands(tr: pd.DataFrame, ablated: bool) -> list[str]:
+    return sorted((h for h in tr["hand"].unique() if is_ablated(h) == ablated), key=hand_sort_key)
+
+
+def _labels(tr: pd.DataFrame) -> list[str]:
+    return sorted(tr["label"].unique())
+
+
+# --------------------------------------------------------------------------------------------
+# cells
+
+
+def format_rate(k: int, n: int) -> str:
+    """The paper's cell: ``86.05 (3442/4000)``."""
+    return f"{100.0 * k / n:.2f} ({k}/{n})" if n else MISSING
+
+
+def _pct(x: float, digits: int = 1) -> str:
+    return f"{100.0 * x:.{digits}f}"
+
+
+def _num(x: float, digits: int = 2) -> str:
+    return MISSING if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+# --------------------------------------------------------------------------------------------
+# success tables
+
+
+def success_table(tr: pd.DataFrame, hands: list[str], title: str, *, timing: bool) -> Table:
+    """Rows = methods, columns = hands + Avg (mean of per-hand rates) [+ ms/grasp]."""
+    counts = _counts(tr, ["label", "hand"])
+    columns = ["Method", *hands, "Avg"] + (["ms/grasp"] if timing else [])
+    rows, partial = [], False
+    for label in _labels(tr[tr["hand"].isin(hands)]):
+        cells, rates = [], []
+        for hand in hands:
+            k, n = counts.get((label, hand), (0, 0))
+            cells.append(format_rate(k, n))
+            if n:
+                rates.append(k / n)
+        partial |= len(rates) < len(hands)
+        avg = f"{100.0 * float(np.mean(rates)):.2f}" if rates else MISSING
+        row = [label, *cells, avg]
+        if timing:
+            row.append(_num(_ms_per_grasp(tr[(tr["label"] == label) & tr["hand"].isin(hands)]), 1))
+        rows.append(row)
+    notes = ["Cells: success rate in % (successes/trials). Avg: mean of the per-hand rates."]
+    if partial:
+        notes.append("Avg is over the hands a method was run on; '-' marks hands it was not run on.")
+    if timing:
+        notes.append("ms/grasp: generation time per grasp, mean over (hand, object) pairs.")
+    return Table(title, columns, rows, notes)
+
+
+def _ms_per_grasp(tr: pd.DataFrame) -> float:
+    per_chunk = tr.groupby(["hand", "object"])["seconds_per_grasp"].mean().dropna()
+    return float(per_chunk.mean() * 1000.0) if len(per_chunk) else math.nan
+
+
+def interval_table(tr: pd.DataFrame, hands: list[str], title: str, *, n_boot: int, seed: int) -> Table:
+    """Per cell: 95% Wilson interval over trials and cluster-bootstrap interval over objects."""
+    counts = _counts(tr, ["label", "hand"])
+    per_obj = tr.groupby(["label", "hand", "object"])["ok"].agg(["sum", "size"])
+    rows = []
+    for label in _labels(tr[tr["hand"].isin(hands)]):
+        row = [label]
+        for hand in hands:
+            k, n = counts.get((label, hand), (0, 0))
+            if not n:
+                row.append(MISSING)
+                continue
+            obj = per_obj.loc[(label, hand)]
+            w = wilson_interval(k, n)
+            b = bootstrap_rate_interval(obj["sum"].to_numpy(), obj["size"].to_numpy(), n_boot=n_boot, seed=seed)
+            row.append(f"[{_pct(w[0])}, {_pct(w[1])}] / boot [{_pct(b[0])}, {_pct(b[1])}]")
+        rows.append(row)
+    notes = [
+        "First: 95% Wilson score interval (trials independent). "
+        f"boot: 95% percentile interval of a bootstrap over objects (B={n_boot}, seed {seed}); "
+        "it is wider when success depends on the object.",
+    ]
+    return Table(title, ["Method", *hands], rows, notes)
+
+
+def per_object_tables(tr: pd.DataFrame) -> list[Table]:
+    """One table per method: rows = objects, columns = hands, cells = success % (k/n)."""
+    tables = []
+    for label in _labels(tr):
+        sub = tr[tr["label"] == label]
+        hands = sorted(sub["hand"].unique(), key=hand_sort_key)
+        counts = _counts(sub, ["object", "hand"])
+        rows = [[obj, *(format_rate(*counts.get((obj, h), (0, 0))) for h in hands)]
+                for obj in sorted(sub["object"].unique())]
+        tables.append(Table(f"Per-object success: {label}", ["Object", *hands], rows))
+    return tables
+
+
+# --------------------------------------------------------------------------------------------
+# penetration, failures, diversity
+
+
+def penetration_table(tr: pd.DataFrame) -> Table:
+    """Penetration depth statistics per method x hand, over the trials that ran."""
+    rows = []
+    for (label, hand), sub in _by_method_hand(tr):
+        pen = sub.loc[sub["ran"], "penetration_mm"].dropna().to_numpy()
+        stats = ([np.mean(pen), np.median(pen), np.percentile(pen, 95)] if len(pen) else [math.nan] * 3)
+        over = 100.0 * float(np.mean(pen > PENETRATION_LIMIT_MM)) if len(pen) else math.nan
+        rows.append([label, hand, str(len(pen)), *(_num(float(s)) for s in stats), _num(over),
+                     str(int((~sub["ran"]).sum()))])
+    columns = ["Method", "Hand", "Trials", "Mean (mm)", "Median (mm)", "P95 (mm)",
+               f"> {PENETRATION_LIMIT_MM:g} mm (%)", "Not run"]
+    notes = ["Over trials that ran and have a penetration value; 'Not run': trials with a failure reason."]
+    return Table("Penetration per method and hand", columns, rows, notes, key_columns=2)
+
+
+def _by_method_hand(tr: pd.DataFrame) -> list[tuple[tuple[str, str], pd.DataFrame]]:
+    groups = dict(list(tr.groupby(["label", "hand"], sort=False)))
+    return sorted(groups.items(), key=lambda kv: (kv[0][0], hand_sort_key(kv[0][1])))
+
+
+def failure_table(tr: pd.DataFrame) -> Table:
+    """The most frequent reasons why trials could not be run, per method."""
+    failed = tr[~tr["ran"]].copy()
+    failed["reason"] = failed["failure"].astype(str).map(_short_reason)
+    rows = []
+    for label in _labels(failed):
+        sub = failed[failed["label"] == label]
+        top = sub.groupby("reason")["hand"].agg(["size", lambda h: ", ".join(sorted(set(h), key=hand_sort_key))])
+        top.columns = ["count", "hands"]
+        top = top.sort_values("count", ascending=False, kind="stable").head(TOP_FAILURE_REASONS)
+        rows += [[label, reason, r["hands"], str(int(r["count"]))] for reason, r in top.iterrows()]
+    notes = [f"{len(failed)} of {len(tr)} trials could not be run; they count as failures in every rate.",
+             f"Top {TOP_FAILURE_REASONS} reasons per method (first line, at most 80 characters)."]
+    return Table("Trials that could not be run", ["Method", "Reason", "Hands", "Count"], rows, notes, key_columns=3)
+
+
+def _short_reason(text: str) -> str:
+    line = text.strip().splitlines()[0] if text.strip() else "(empty)"
+    return line if len(line) <= 80 else line[:77] + "..."
+
+
+def diversity_table(tr: pd.DataFrame) -> Table:
+    """DRO-Grasp-style diversity: standard deviations over a method x hand's successful grasps."""
+    rows = []
+    for (label, hand), sub in _by_method_hand(tr):
+        ok = sub[sub["ok"]]
+        d = grasp_diversity(ok["palm_pose"].tolist(), ok["q"].tolist())
+        rows.append([label, hand, str(len(ok)), _num(d.translation_cm), _num(d.rotation_rad, 3),
+                     _num(d.joints_rad, 3)])
+    notes = [
+        "Successful grasps pooled over objects (as DRO-Grasp's validate.py pools q); std with ddof=1.",
+        "Translation: mean over x, y, z of the std of the palm position, cm. "
+        "Rotation: mean over 3 axes of the std of intrinsic XYZ Euler angles (rad) of each palm "
+        "rotation relative to the mean rotation (relative, so angles never wrap at +-pi). "
+        "Joints: mean over joints of the std of q, rad. '-': fewer than 2 successful grasps.",
+    ]
+    columns = ["Method", "Hand", "Successes", "Translation (cm)", "Rotation (rad)", "Joints (rad)"]
+    return Table("Grasp diversity (successful grasps)", columns, rows, notes, key_columns=2)
+
+
+@dataclass(frozen=True)
+class Diversity:
+    translation_cm: float
+    rotation_rad: float
+    joints_rad: float
+
+
+def grasp_diversity(palm_poses: Sequence[Sequence[float]], qs: Sequence[Sequence[float]]) -> Diversity:
+    """Spread of a set of grasps; NaN where fewer than two usable grasps."""
+    from scipy.spatial.transform import Rotation
+
+    nan = Diversity(math.nan, math.nan, math.nan)
+    poses = [np.asarray(p, dtype=float) for p in palm_poses]
+    poses = np.array([p for p in poses if p.shape == (7,) and np.all(np.isfinite(p)) and np.linalg.norm(p[3:]) > 0])
+    if len(poses) < 2:
+        return nan
+    translation = float(np.mean(np.std(poses[:, :3], axis=0, ddof=1)) * 100.0)
+    rots = Rotation.from_quat(poses[:, [4, 5, 6, 3]])  # wxyz -> scipy's xyzw
+    relative = rots.mean().inv() * rots
+    rotation = float(np.mean(np.std(relative.as_euler("XYZ"), axis=0, ddof=1)))
+    return Diversity(translation, rotation, _joint_std(qs))
+
+
+def _joint_std(qs: Sequence[Sequence[float]]) -> float:
+    arrays = [np.asarray(q, dtype=float) for q in qs]
+    if len(arrays) < 2:
+        return math.nan
+    lengths = pd.Series([len(a) for a in arrays]).mode()
+    q = np.array([a for a in arrays if len(a) == lengths.iloc[0]])
+    if len(q) < 2 or q.shape[1] == 0:
+        return math.nan
+    return float(np.nanmean(np.std(q, axis=0, ddof=1)))
+
+
+# --------------------------------------------------------------------------------------------
+# all tables
+
+
+def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int = 2000, seed: int = 0) -> list[Table]:
+    """Every table of the report, in the paper's order; tables with nothing to show are left out."""
+    tr = trials_frame(df, metas)
+    if tr.empty:
+        return [Table("Success rate per hand", ["Method"], [], ["No trials in the given runs."])]
+    base, ablated = _hands(tr, ablated=False), _hands(tr, ablated=True)
+    not_run = int((~tr["ran"]).sum())
+    run_note = (f"{not_run} of {len(tr)} trials could not be run (generator error, NaN grasp, timeout); "
+                "they count as failures.")
+    tables: list[Table] = []
+    if base:
+        t1 = success_table(tr, base, "Success rate per hand", timing=True)
+        tables.append(dataclasses.replace(t1, notes=[*t1.notes, run_note]))
+        tables.append(interval_table(tr, base, "95% intervals: success rate per hand", n_boot=n_boot, seed=seed))
+        tables.append(success_table(_with_penetration_limit(tr), base,
+                                    f"Success rate per hand (success, penetration <= {PENETRATION_LIMIT_MM:g} mm)",
+                                    timing=False))
+    if ablated:
+        tables.append(success_table(tr, ablated, "Finger removal", timing=False))
+        tables.append(interval_table(tr, ablated, "95% intervals: finger removal", n_boot=n_boot, seed=seed))
+    tables += per_object_tables(tr)
+    tables.append(penetration_table(tr))
+    if not_run:
+        tables.append(failure_table(tr))
+    tables.append(diversity_table(tr))
+    return tables
+
+
+# --------------------------------------------------------------------------------------------
+# renderers
+
+
+def render_markdown(tables: Sequence[Table]) -> str:
+    """GitHub-flavoured pipe tables, one ``###`` heading each."""
+    out = []
+    for t in tables:
+        align = [":---" if i < t.key_columns else "---:" for i in range(len(t.columns))]
+        lines = [f"### {t.title}", "", _md_row(t.columns), _md_row(align)]
+        lines += [_md_row(r) for r in t.rows]
+        lines += [""] + [f"- {n}" for n in t.notes] if t.notes else []
+        out.append("\n".join(lines))
+    return "\n\n".join(out) + "\n"
+
+
+def _md_row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+
+_LATEX_SPECIAL = {
+    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+    "<": r"\textless{}", ">": r"\textgreater{}",
+}
+
+
+def latex_escape(text: str) -> str:
+    return "".join(_LATEX_SPECIAL.get(c, c) for c in text)
+
+
+def render_latex(tables: Sequence[Table]) -> str:
+    """booktabs tables (``\\usepackage{booktabs}``), one ``table`` float each."""
+    out = []
+    for t in tables:
+        spec = "l" * t.key_columns + "r" * (len(t.columns) - t.key_columns)
+        lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{latex_escape(t.title)}}}",
+                 rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
+                 " & ".join(latex_escape(c) for c in t.columns) + r" \\", r"\midrule"]
+        lines += [" & ".join(latex_escape(c) for c in r) + r" \\" for r in t.rows]
+        lines += [r"\bottomrule", r"\end{tabular}"]
+        lines += [rf"\par\smallskip{{\footnotesize {latex_escape(n)}}}" for n in t.notes]
+        lines.append(r"\end{table}")
+        out.append("\n".join(lines))
+    return "\n\n".join(out) + "\n"
+
+
+def render_csv(tables: Sequence[Table]) -> str:
+    """One section per table: ``# title`` and ``# note`` lines, then CSV; blank line between."""
+    out = []
+    for t in tables:
+        buf = io.StringIO()
+        buf.write(f"# {t.title}\n")
+        buf.writelines(f"# {n}\n" for n in t.notes)
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(t.columns)
+        writer.writerows(t.rows)
+        out.append(buf.getvalue())
+    return "\n".join(out)
+
+
+def render_json(tables: Sequence[Table]) -> str:
+    """A JSON list of ``{title, columns, rows, notes}``."""
+    return json.dumps([t.as_dict() for t in tables], indent=2) + "\n"
+
+
+def render_html(tables: Sequence[Table]) -> str:
+    """A standalone HTML page with one ``<table>`` per table."""
+    parts = ["<!DOCTYPE html>", '<html><head><meta charset="utf-8"><title>ggn-bench report</title>',
+             "<style>table{border-collapse:collapse;margin-bottom:1em}td,th{padding:2px 8px;"
+             "border-bottom:1px solid #ccc;text-align:right}.k{text-align:left}</style></head><body>"]
+    for t in tables:
+        cls = [' class="k"' if i < t.key_columns else "" for i in range(len(t.columns))]
+        parts.append(f"<h3>{html.escape(t.title)}</h3><table>")
+        parts.append("<tr>" + "".join(f"<th{c}>{html.escape(h)}</th>" for c, h in zip(cls, t.columns, strict=True)) + "</tr>")
+        parts += ["<tr>" + "".join(f"<td{c}>{html.escape(v)}</td>" for c, v in zip(cls, r, strict=True)) + "</tr>"
+                  for r in t.rows]
+        parts.append("</table>")
+        parts += [f"<p><small>{html.escape(n)}</small></p>" for n in t.notes]
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+Renderer = Callable[[Sequence[Table]], str]
+RENDERERS: dict[str, Renderer] = {
+    "md": render_markdown,
+    "latex": render_latex,
+    "csv": render_csv,
+    "json": render_json,
+    "html": render_html,
+}
+
+
+def render(tables: Sequence[Table], fmt: str) -> str:
+    """Render with the registered renderer for ``fmt`` (a key of :data:`RENDERERS`)."""
+    try:
+        renderer = RENDERERS[fmt]
+    except KeyError:
+        raise GGNError(f"{fmt}: unknown report format (choose from {', '.join(RENDERERS)})") from None
+    return renderer(tables)

@@ -1,0 +1,90 @@
+"""``ggn-bench run``: parse, resolve names, show progress, print a summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+import yaml
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from ggn_bench.errors import GGNError
+from ggn_bench.run import RunConfig, run_benchmark
+from ggn_bench.sim.protocol import Protocol
+
+console = Console(stderr=True, highlight=False)
+
+
+def parse_options(items: list[str]) -> dict:
+    """``key=value`` pairs; values parsed as YAML scalars (1 -> int, 0.5 -> float, true -> bool)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise GGNError(f"--opt expects key=value, got '{item}'")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def run_command(
+    method: Annotated[str, typer.Option("--method", "-m", help="Generator name (see `ggn-bench methods`).")],
+    hand: Annotated[str, typer.Option("--hand", help="Hand name, comma list, 'base', 'ablations' or 'all'.")] = "base",
+    objects: Annotated[str, typer.Option("--objects", help="Object set (proc40, bench40, ...), comma list or mesh path.")] = "proc40",
+    grasps: Annotated[int, typer.Option("--grasps", "-n", help="Grasps per (hand, object).")] = 100,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Simulation worker processes.")] = 1,
+    out: Annotated[Path, typer.Option("--out", help="Results root; the run goes to OUT/<run_id>/.")] = Path("results"),
+    opt: Annotated[Optional[list[str]], typer.Option("--opt", help="Method option key=value (repeatable).")] = None,
+    hand_source: Annotated[Optional[Path], typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
+    preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
+    time_limit: Annotated[float, typer.Option("--time-limit", help="Seconds allowed per generate() call.")] = 600.0,
+    max_penetration: Annotated[Optional[float], typer.Option("--max-penetration-mm", help="Also require penetration <= this for success.")] = None,
+) -> None:
+    """Generate grasps with METHOD and test each in the physics protocol; resumable."""
+    from ggn_bench.hands import hand_names
+    from ggn_bench.objects import resolve_object_set
+
+    cfg = RunConfig(
+        method=method, hands=tuple(hand_names(hand)), objects=tuple(resolve_object_set(objects)),
+        grasps=grasps, seed=seed, workers=workers, out=out, options=parse_options(opt or []),
+        protocol=Protocol(max_penetration_mm=max_penetration), hand_source=hand_source,
+        object_preset=preset, time_limit_s=time_limit,
+    )
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("trials"), TextColumn("{task.fields[rate]:.1f}/s"),
+               TextColumn("success {task.fields[success]}"), TimeElapsedColumn(), TimeRemainingColumn())
+    state = {"trials": 0, "succ": 0}
+    with Progress(*columns, console=console, transient=False) as bar:
+        task = bar.add_task(method, total=None, rate=0.0, success="-")
+
+        def on_event(ev: dict) -> None:
+            if ev["event"] == "start":
+                done = ev["pairs"] - ev["todo"]
+                console.print(f"run {ev['run_dir']}: {ev['pairs']} (hand, object) pairs, {done} already done")
+                bar.update(task, total=ev["todo"] * ev["grasps"])
+            elif ev["event"] == "chunk":
+                state["trials"] += ev["trials"]
+                state["succ"] += ev["successes"]
+                elapsed = bar.tasks[0].elapsed or 1e-9
+                bar.update(task, advance=ev["trials"], rate=state["trials"] / elapsed,
+                           success=f"{100.0 * state['succ'] / state['trials']:.1f}%",
+                           description=f"{method} {ev['hand']} {ev['object']}")
+
+        summary = run_benchmark(cfg, progress=on_event)
+    if summary.interrupted:
+        console.print(f"[yellow]interrupted[/]: {summary.pairs_written} pairs saved; rerun the same command to resume")
+        raise typer.Exit(130)
+    rate = 100.0 * summary.successes / summary.trials if summary.trials else float("nan")
+    console.print(f"wrote {summary.pairs_written} pairs ({summary.trials} trials, success {rate:.1f}%, "
+                  f"{summary.failures} not run) to {summary.run_dir}")
+    print(summary.run_dir)
+
+
+def methods_command() -> None:
+    """List the available grasp generators (built-in and plug-in)."""
+    from ggn_bench.generators.registry import available_methods
+
+    for name, target in sorted(available_methods().items()):
+        print(f"{name}\t{target}")
