@@ -18,6 +18,7 @@ from ggn_bench.errors import GGNError
 # group name -> module holding ``app``
 COMMAND_GROUPS: dict[str, str] = {
     "hands": "ggn_bench.hands.cli",
+    "objects": "ggn_bench.objects.cli",
 }
 
 app = typer.Typer(

@@ -65,60 +65,68 @@ class HeuristicGenerator(GeneratorBase):
 
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         self.prepare(hand, obj)
-        planes = self._planes_cache[obj.name]
         rng = np.random.default_rng(seed)
         palm_T = self._palm_poses(obj, n, rng)
-        root_T = hand.root_pose_from_palm(torch.as_tensor(palm_T)).numpy()
-        q_open = np.tile(hand.open_q, (n, 1))
-        _, _, closes_up = squeeze_targets(hand, q_open, root_T, 0.0, 0.0)
-        closing = np.where(closes_up, hand.upper, hand.lower)
-        squeeze = np.array([j not in hand.spec.abduction_joints for j in hand.actuated_joint_names])
-
-        # which finger moves each actuated joint, and which finger each graph node belongs to
-        finger_of_joint = np.full(hand.dof, -1)
-        node_finger = np.full(hand.graph.num_nodes, -1)
-        for fi, f in enumerate(hand.spec.fingers):
-            joints = set(hand.finger_joints(f.id))
-            for j, name in enumerate(hand.actuated_joint_names):
-                if name in joints:
-                    finger_of_joint[j] = fi
-            from ggn_bench.hands.urdf import subtree_links
-
-            links = subtree_links(hand._tree, hand._joints_urdf[f.root_joint].child)
-            for k, node in enumerate(hand.graph.node_names):
-                if node in links:
-                    node_finger[k] = fi
-        n_f = len(hand.spec.fingers)
-        root = torch.as_tensor(root_T)
-        pts_idx = slice(0, self.points_per_link)
-
-        def q_at(alpha: np.ndarray) -> np.ndarray:
-            a = np.where(finger_of_joint >= 0, alpha[:, finger_of_joint.clip(0)], 0.0)
-            return q_open + np.where(squeeze, a, 0.0) * (closing - q_open)
-
-        def hits(alpha: np.ndarray) -> np.ndarray:
-            """(n, fingers): does the finger at this closure touch or enter the object?"""
-            pts = hand.surface_points(torch.as_tensor(q_at(alpha)), root)[:, :, pts_idx].numpy()
-            depth = penetration_depth(pts, planes).max(axis=2)  # (n, nodes)
-            return np.stack([(depth[:, node_finger == fi] > 0).any(axis=1) for fi in range(n_f)], axis=1)
-
-        # coarse sweep: each finger advances until its next increment would touch
-        lo = np.zeros((n, n_f))
-        active = np.ones((n, n_f), dtype=bool)
-        for step in range(1, self.close_steps + 1):
-            trial = np.where(active, step / self.close_steps, lo)
-            hit = hits(trial) & active
-            lo = np.where(active & ~hit, trial, lo)
-            active &= ~hit
-            if not active.any():
-                break
-        # bisection: bring every stopped finger to within 1/16 of an increment of contact
-        touched = lo < 1.0
-        hi = np.where(touched, np.minimum(lo + 1.0 / self.close_steps, 1.0), lo)
-        for _ in range(self.refine_steps):
-            mid = 0.5 * (lo + hi)
-            hit = hits(mid)
-            lo = np.where(touched & ~hit, mid, lo)
-            hi = np.where(touched & hit, mid, hi)
-        q = q_at(lo)
+        q = close_until_contact(hand, self._planes_cache[obj.name], palm_T, self.close_steps,
+                                self.refine_steps, self.points_per_link)
         return GraspBatch(hand.name, matrix_to_pose(palm_T), q)
+
+
+def close_until_contact(hand: HandModel, planes: list, palm_T: np.ndarray, close_steps: int = 20,
+                        refine_steps: int = 4, points_per_link: int = 16) -> np.ndarray:
+    """Joint angles (n, J): each finger closed from open until it touches the object.
+
+    ``planes`` are the object's convex parts (``part_planes``); ``palm_T`` (n, 4, 4) are palm
+    frames in the object frame. Abduction joints stay at the open configuration."""
+    n = len(palm_T)
+    root_T = hand.root_pose_from_palm(torch.as_tensor(palm_T, dtype=torch.float64)).numpy()
+    q_open = np.tile(hand.open_q, (n, 1))
+    _, _, closes_up = squeeze_targets(hand, q_open, root_T, 0.0, 0.0)
+    closing = np.where(closes_up, hand.upper, hand.lower)
+    squeeze = np.array([j not in hand.spec.abduction_joints for j in hand.actuated_joint_names])
+
+    # which finger moves each actuated joint, and which finger each graph node belongs to
+    finger_of_joint = np.full(hand.dof, -1)
+    node_finger = np.full(hand.graph.num_nodes, -1)
+    for fi, f in enumerate(hand.spec.fingers):
+        joints = set(hand.finger_joints(f.id))
+        for j, name in enumerate(hand.actuated_joint_names):
+            if name in joints:
+                finger_of_joint[j] = fi
+        links = hand.finger_links(f.id)
+        for k, node in enumerate(hand.graph.node_names):
+            if node in links:
+                node_finger[k] = fi
+    n_f = len(hand.spec.fingers)
+    root = torch.as_tensor(root_T)
+    pts_idx = slice(0, points_per_link)
+
+    def q_at(alpha: np.ndarray) -> np.ndarray:
+        a = np.where(finger_of_joint >= 0, alpha[:, finger_of_joint.clip(0)], 0.0)
+        return q_open + np.where(squeeze, a, 0.0) * (closing - q_open)
+
+    def hits(alpha: np.ndarray) -> np.ndarray:
+        """(n, fingers): does the finger at this closure touch or enter the object?"""
+        pts = hand.surface_points(torch.as_tensor(q_at(alpha)), root)[:, :, pts_idx].numpy()
+        depth = penetration_depth(pts, planes).max(axis=2)  # (n, nodes)
+        return np.stack([(depth[:, node_finger == fi] > 0).any(axis=1) for fi in range(n_f)], axis=1)
+
+    # coarse sweep: each finger advances until its next increment would touch
+    lo = np.zeros((n, n_f))
+    active = np.ones((n, n_f), dtype=bool)
+    for step in range(1, close_steps + 1):
+        trial = np.where(active, step / close_steps, lo)
+        hit = hits(trial) & active
+        lo = np.where(active & ~hit, trial, lo)
+        active &= ~hit
+        if not active.any():
+            break
+    # bisection: bring every stopped finger to within 1/16 of an increment of contact
+    touched = lo < 1.0
+    hi = np.where(touched, np.minimum(lo + 1.0 / close_steps, 1.0), lo)
+    for _ in range(refine_steps):
+        mid = 0.5 * (lo + hi)
+        hit = hits(mid)
+        lo = np.where(touched & ~hit, mid, lo)
+        hi = np.where(touched & hit, mid, hi)
+    return q_at(lo)

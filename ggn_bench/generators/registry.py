@@ -41,10 +41,16 @@ def available_methods() -> dict[str, str]:
 
 
 def create_generator(name: str, **options: Any) -> Generator:
+    """A generator by registered name, or by ``package.module:Class`` for quick experiments."""
     methods = available_methods()
+    if name not in methods and ":" in name:
+        methods[name] = name
     if name not in methods:
         raise GGNError(f"unknown method '{name}'; available: {', '.join(sorted(methods))}")
-    factory = _load(methods[name])
+    try:
+        factory = _load(methods[name])
+    except (ImportError, AttributeError) as exc:
+        raise GGNError(f"method '{name}': cannot import {methods[name]} ({exc})") from None
     try:
         gen = factory(**options)
     except TypeError as exc:

@@ -420,14 +420,25 @@ class HandModel:
     def palm_from_root_pose(self, root_T: torch.Tensor) -> torch.Tensor:
         return root_T @ self._const(root_T)["palm"]
 
-    def finger_joints(self, finger_id: str) -> tuple[str, ...]:
-        """Movable joints of a finger's subtree, in URDF order."""
+    def finger_links(self, finger_id: str) -> frozenset[str]:
+        """Links of a finger's subtree (the root joint's child and everything below)."""
         from ggn_bench.hands.urdf import subtree_links
 
         f = self.spec.finger(finger_id)
-        child = self._joints_urdf[f.root_joint].child
-        links = subtree_links(self._tree, child)
+        return frozenset(subtree_links(self._tree, self._joints_urdf[f.root_joint].child))
+
+    def finger_joints(self, finger_id: str) -> tuple[str, ...]:
+        """Movable joints of a finger's subtree, in URDF order."""
+        links = self.finger_links(finger_id)
         return tuple(j for j in self.movable_joint_names if self._joints_urdf[j].child in links)
+
+    def joint_child_index(self, joint: str) -> int:
+        """Index into ``link_names`` of a joint's child link (the joint's frame)."""
+        return int(self._joint_child[self.joint_names_all.index(joint)])
+
+    def joint_axis(self, joint: str) -> np.ndarray:
+        """Unit axis of a joint in its own (child-link) frame."""
+        return self._joint_axis[self.joint_names_all.index(joint)]
 
     def summary(self) -> dict:
         """Machine-readable description for ``hands show --json``."""

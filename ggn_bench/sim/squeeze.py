@@ -31,10 +31,9 @@ def squeeze_targets(
         if name in hand.spec.abduction_joints:
             squeeze[j] = False
             continue
-        ji = hand.joint_names_all.index(name)
-        child = hand._joint_child[ji]
+        child = hand.joint_child_index(name)
         R, p = frames[:, child, :3, :3], frames[:, child, :3, 3]
-        axis = R @ hand._joint_axis[ji]
+        axis = R @ hand.joint_axis(name)
         link_dir = R @ hand.spec.link_dir(name)
         normal = np.cross(axis, link_dir)
         to_obj = origin - p

@@ -1,0 +1,111 @@
+"""The perturbation test: far and open hands fail, a closed grasp holds, penetration is
+measured, results repeat exactly, and the squeeze follows the published rule."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from ggn_bench.generators.heuristic import close_until_contact
+from ggn_bench.hands import load_hand
+from ggn_bench.sim.penetration import part_planes, penetration_depth
+from ggn_bench.sim.protocol import Protocol
+from ggn_bench.sim.sapien_eval import GraspEvaluator
+from ggn_bench.sim.squeeze import squeeze_targets
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.12, sections=32)
+    pts, _ = trimesh.sample.sample_surface(mesh, 1024, seed=0)
+    return SimpleNamespace(name="cylinder", mesh=mesh, convex_parts=[mesh], points=np.asarray(pts))
+
+
+def side_palm(distance: float) -> np.ndarray:
+    """Palm frame facing the cylinder from +x (normal -x), fingers along +y around the axis."""
+    T = np.eye(4)
+    x_axis, z_axis = np.array([0.0, 1.0, 0.0]), np.array([-1.0, 0.0, 0.0])
+    T[:3, :3] = np.stack([x_axis, np.cross(z_axis, x_axis), z_axis], axis=1)
+    T[:3, 3] = [distance, 0.0, 0.0]
+    return T
+
+
+def run_one(hand, obj, q, palm_T, protocol=None):
+    root = hand.root_pose_from_palm(torch.as_tensor(palm_T[None]))[0].numpy()
+    return GraspEvaluator(hand, obj, protocol).run(np.asarray(q)[None], root[None])[0]
+
+
+def test_protocol_defaults_are_the_published_ones():
+    p = Protocol()
+    assert (p.dt, p.substeps, p.gravity, p.friction, p.density) == (0.01, 2, 0.0, 3.0, 500.0)
+    assert (p.stiffness, p.damping, p.squeeze_steps, p.push_steps) == (1000.0, 200.0, 100, 100)
+    assert (p.outer_fraction, p.inner_fraction, p.force_per_mass, p.threshold_m) == (0.25, 0.15, 0.5, 0.02)
+    assert len(p.push_directions) == 6 and p.hash == Protocol().hash
+    assert p.replace(friction=1.0).hash != p.hash
+
+
+def test_hand_far_away_fails(cylinder):
+    hand = load_hand("allegro")
+    r = run_one(hand, cylinder, hand.open_q, side_palm(0.2 + 0.03))
+    assert not r.success and r.contact_links == 0 and r.final_displacement_m > 0.5
+
+
+def test_open_hand_at_grasp_pose_fails(cylinder):
+    hand = load_hand("allegro")
+    r = run_one(hand, cylinder, hand.open_q, side_palm(0.03 + 0.004))
+    assert not r.success
+
+
+@pytest.mark.parametrize("name", ["allegro", "barrett"])
+def test_closed_grasp_around_cylinder_succeeds(cylinder, name):
+    hand = load_hand(name)
+    palm = side_palm(0.03 + 0.004)
+    q = close_until_contact(hand, part_planes(cylinder.convex_parts), palm[None])[0]
+    r = run_one(hand, cylinder, q, palm)
+    assert r.success, r
+    assert r.contact_links >= 3 and r.final_displacement_m < 0.02 and r.penetration_mm < 5
+
+
+def test_penetrating_grasp_is_measured(cylinder):
+    hand = load_hand("allegro")
+    palm = side_palm(0.03 - 0.02)  # palm 2 cm inside the object
+    ev = GraspEvaluator(hand, cylinder)
+    root = hand.root_pose_from_palm(torch.as_tensor(palm[None])).numpy()
+    pen = ev.penetration_mm(hand.open_q[None], root)[0]
+    assert 15.0 < pen < 30.0
+
+
+def test_penetration_depth_of_points():
+    box = trimesh.creation.box(extents=[0.1, 0.1, 0.1])
+    planes = part_planes([box])
+    d = penetration_depth(np.array([[0, 0, 0], [0.04, 0, 0], [0.2, 0, 0]]), planes)
+    np.testing.assert_allclose(d, [0.05, 0.01, 0.0], atol=1e-12)
+
+
+def test_results_identical_across_runs(cylinder):
+    hand = load_hand("allegro")
+    palm = side_palm(0.03 + 0.004)
+    q = close_until_contact(hand, part_planes(cylinder.convex_parts), palm[None])[0]
+    a = run_one(hand, cylinder, q, palm)
+    b = run_one(hand, cylinder, q, palm)
+    assert a.final_displacement_m == b.final_displacement_m
+    assert a.squeeze_displacement_m == b.squeeze_displacement_m
+
+
+def test_squeeze_closes_towards_object():
+    """Squeeze targets move every non-abduction joint towards the object and leave abduction alone."""
+    hand = load_hand("allegro")
+    palm = side_palm(0.03)
+    root = hand.root_pose_from_palm(torch.as_tensor(palm[None])).numpy()
+    q = hand.open_q[None]
+    outer, inner, up = squeeze_targets(hand, q, root, 0.25, 0.15)
+    abd = [hand.actuated_joint_names.index(j) for j in hand.spec.abduction_joints]
+    np.testing.assert_array_equal(outer[0, abd], q[0, abd])
+    np.testing.assert_array_equal(inner[0, abd], q[0, abd])
+    tips = lambda qq: hand.fingertips(torch.as_tensor(qq), torch.as_tensor(root))[0].norm(dim=-1)  # noqa: E731
+    # flexing fingers bring fingertips closer to the object origin than opening them
+    assert (tips(inner)[:3] < tips(outer)[:3]).all()
