@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -20,7 +20,7 @@ app = typer.Typer(no_args_is_help=True, help="Robot hands: list, show, ablate, c
 out = Console(highlight=False)
 
 HandSource = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option("--hand-source", help="Build base hands from the reference URDFs in this folder "
                  "(the layout of the multi-hand literature) instead of the shipped descriptions."),
 ]
@@ -83,7 +83,7 @@ def show_cmd(name: str, hand_source: HandSource = None, as_json: AsJson = False)
 def ablate_cmd(
     hand: str,
     remove: Annotated[list[str], typer.Option("--remove", help="Finger id (F1..) or name; repeatable.")],
-    out_dir: Annotated[Optional[Path], typer.Option("--out", help="Output root (default hands/generated).")] = None,
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Output root (default hands/generated).")] = None,
     hand_source: HandSource = None,
 ) -> None:
     """Write the URDF and spec of a hand with fingers removed."""
@@ -113,7 +113,7 @@ def check_cmd(path: Path) -> None:
 def add_cmd(
     name: str,
     urdf: Annotated[Path, typer.Option("--urdf", help="The hand's URDF.")],
-    spec: Annotated[Optional[Path], typer.Option("--spec", help="A spec.yaml with palm frame, fingers, ...")] = None,
+    spec: Annotated[Path | None, typer.Option("--spec", help="A spec.yaml with palm frame, fingers, ...")] = None,
 ) -> None:
     """Register your own hand under NAME (usable everywhere a hand name is)."""
     s = registry.register_user_hand(name, urdf, spec)

@@ -79,6 +79,28 @@ def _configure(protocol: Protocol) -> None:
     px.set_default_material(protocol.friction, protocol.friction, protocol.restitution)
 
 
+def build_hand_articulation(scene, urdf: str | Path, protocol: Protocol):
+    """The hand as a fixed-root articulation (physics only) in ``scene``."""
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = True
+    loader.set_material(protocol.friction, protocol.friction, protocol.restitution)
+    art_builders, _, _ = loader.parse(str(urdf))
+    builder = art_builders[0]
+    for lb in builder.link_builders:
+        lb.visual_records = []
+        if not protocol.self_collision:  # one shared group bit: links of the hand ignore each other
+            lb.collision_groups[2] |= 1 << 30
+    return builder.build()
+
+
+def new_scene(protocol: Protocol):
+    """A CPU PhysX scene configured by the protocol (no render system)."""
+    _configure(protocol)
+    scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
+    scene.set_timestep(protocol.dt / protocol.substeps)
+    return scene
+
+
 class GraspEvaluator:
     """Runs trials of one hand on one object under one protocol."""
 
@@ -102,21 +124,10 @@ class GraspEvaluator:
     # ---- scene -----------------------------------------------------------------------------
     def _build_scene(self, root_T: np.ndarray):
         p = self.protocol
-        _configure(p)
-        scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
-        scene.set_timestep(p.dt / p.substeps)
+        scene = new_scene(p)
         material = sapien.physx.PhysxMaterial(p.friction, p.friction, p.restitution)
 
-        loader = scene.create_urdf_loader()
-        loader.fix_root_link = True
-        loader.set_material(p.friction, p.friction, p.restitution)
-        art_builders, _, _ = loader.parse(self._urdf)
-        builder = art_builders[0]
-        for lb in builder.link_builders:
-            lb.visual_records = []
-            if not p.self_collision:
-                lb.collision_groups = [1, 1, 1 << 17, 0]
-        robot = builder.build()
+        robot = build_hand_articulation(scene, self._urdf, p)
         robot.set_root_pose(sapien.Pose(root_T.astype(np.float32)))
 
         entity = sapien.Entity()
