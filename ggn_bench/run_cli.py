@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 import yaml
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from ggn_bench.errors import GGNError
 from ggn_bench.run import RunConfig, run_benchmark
@@ -36,11 +43,11 @@ def run_command(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Simulation worker processes.")] = 1,
     out: Annotated[Path, typer.Option("--out", help="Results root; the run goes to OUT/<run_id>/.")] = Path("results"),
-    opt: Annotated[Optional[list[str]], typer.Option("--opt", help="Method option key=value (repeatable).")] = None,
-    hand_source: Annotated[Optional[Path], typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
+    opt: Annotated[list[str] | None, typer.Option("--opt", help="Method option key=value (repeatable).")] = None,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
     time_limit: Annotated[float, typer.Option("--time-limit", help="Seconds allowed per generate() call.")] = 600.0,
-    max_penetration: Annotated[Optional[float], typer.Option("--max-penetration-mm", help="Also require penetration <= this for success.")] = None,
+    max_penetration: Annotated[float | None, typer.Option("--max-penetration-mm", help="Also require penetration <= this for success.")] = None,
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.hands import hand_names
