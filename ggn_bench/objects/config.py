@@ -50,7 +50,9 @@ class DataDirs:
     cmap: Path | None = None
 
     @classmethod
-    def discover(cls, gso_dir: str | Path | None = None, cmap_dir: str | Path | None = None) -> DataDirs:
+    def discover(
+        cls, gso_dir: str | Path | None = None, cmap_dir: str | Path | None = None
+    ) -> DataDirs:
         """Resolve each directory from the explicit argument, then the environment, then the config."""
         section: dict | None = None
 
