@@ -84,9 +84,13 @@ def _package_versions() -> dict[str, str]:
 
 
 def _git_commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(paths.REPO_DIR), "rev-parse", "HEAD"], capture_output=True,
+    """HEAD of the checkout the package runs from, with ``+dirty`` for uncommitted changes."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(paths.REPO_DIR), *args], capture_output=True,
                               text=True, timeout=5).stdout.strip()
+    try:
+        head = git("rev-parse", "HEAD")
+        return f"{head}+dirty" if head and git("status", "--porcelain", "--untracked-files=no") else head
     except (OSError, subprocess.SubprocessError):
         return ""
 
