@@ -48,7 +48,7 @@ def pool():
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-@pytest.mark.parametrize("name", ["barrett", "allegro", "shadow"])
+@pytest.mark.parametrize("name", ["barrett", "allegro", "shadow", "leap"])
 def test_bench_sim_throughput(benchmark, pool, name, workers):
     n = TRIALS_PER_WORKER * workers
     q, root_T = _grasps(name, n)
