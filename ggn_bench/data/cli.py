@@ -1,0 +1,140 @@
+"""``ggn-bench data``: synthesize, import and inspect grasp datasets (thin: parse, call, print)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+app = typer.Typer(help="Grasp datasets: synthesize (any hand), import CMapDataset, statistics.",
+                  no_args_is_help=True, add_completion=False)
+console = Console(stderr=True, highlight=False)
+
+
+@app.command("synth")
+def synth_command(
+    hands: Annotated[str, typer.Option("--hands", help="Hand name, comma list, 'base' or 'all'.")],
+    objects: Annotated[str, typer.Option("--objects", help="Object set(s) or names, comma list (e.g. proc-train:40,gso-train).")],
+    out: Annotated[Path, typer.Option("--out", help="Dataset folder (created; resumed if it exists).")],
+    per_object: Annotated[int, typer.Option("--per-object", "-n", help="Validated grasps wanted per (hand, object).")] = 100,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (one pair each, one torch thread).")] = 1,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    batch: Annotated[int, typer.Option("--batch", help="Candidates optimised per round.")] = 128,
+    steps: Annotated[int | None, typer.Option("--steps", help="Annealing steps per round.")] = None,
+    max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds per pair before giving up on the count.")] = 8,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
+    preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
+) -> None:
+    """Synthesize validated grasps: optimise (DexGraspNet energy), simulate, keep successes."""
+    from ggn_bench.data.runner import SynthJob, run_synthesis
+    from ggn_bench.data.synth import SynthConfig
+    from ggn_bench.hands import hand_names
+    from ggn_bench.objects import resolve_object_set
+
+    cfg = SynthConfig(per_object=per_object, batch=batch, max_rounds=max_rounds)
+    if steps is not None:
+        cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
+    job = SynthJob(hands=tuple(hand_names(hands)), objects=tuple(resolve_object_set(objects)), out=out,
+                   config=cfg, seed=seed, workers=workers, hand_source=hand_source, object_preset=preset)
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("validated"),
+               TextColumn("{task.fields[cand_rate]:.0f} cand/min"), TextColumn("{task.fields[valid_rate]:.0f} valid/min"),
+               TextColumn("pass {task.fields[pass_rate]}"), TimeElapsedColumn())
+    state = {"cand": 0, "sim": 0, "valid": 0}
+    with Progress(*columns, console=console, transient=False) as bar:
+        task = bar.add_task("synth", total=None, cand_rate=0.0, valid_rate=0.0, pass_rate="-")
+
+        def on_event(ev: dict) -> None:
+            kind = ev["event"]
+            if kind == "start":
+                done = ev["pairs"] - ev["todo"]
+                console.print(f"dataset {out}: {ev['pairs']} (hand, object) pairs, {done} already done")
+                bar.update(task, total=ev["todo"] * ev["per_object"])
+                return
+            if kind == "optimised":
+                state["cand"] += ev["candidates"]
+            elif kind == "simulated":
+                state["sim"] += ev["simulated"]
+                state["valid"] += ev["validated"]
+                bar.advance(task, ev["validated"])
+            elif kind == "pair":  # a pair that stopped short frees its share of the bar
+                bar.update(task, total=(bar.tasks[0].total or 0) - (per_object - ev["kept"]))
+            else:
+                return
+            minutes = max(bar.tasks[0].elapsed or 0.0, 1e-9) / 60
+            rate = f"{100.0 * state['valid'] / state['sim']:.0f}% of simulated" if state["sim"] else "-"
+            bar.update(task, cand_rate=state["cand"] / minutes, valid_rate=state["valid"] / minutes, pass_rate=rate,
+                       description=f"{ev.get('hand', '')} {ev.get('object', '')}".strip() or "synth")
+
+        summary = run_synthesis(job, progress=on_event)
+    minutes = max(summary.seconds, 1e-9) / 60
+    if summary.interrupted:
+        console.print(f"[yellow]interrupted[/]: {len(summary.reports)} pairs saved; rerun the same command to resume")
+        raise typer.Exit(130)
+    console.print(f"wrote {len(summary.reports)} pairs, {summary.kept} grasps to {out} "
+                  f"({summary.candidates / minutes:.0f} candidates/min, {summary.kept / minutes:.0f} validated/min)")
+
+
+@app.command("import-cmap")
+def import_cmap_command(
+    path: Annotated[Path, typer.Argument(help="CMapDataset file, e.g. cmap_dataset.pt.")],
+    out: Annotated[Path, typer.Option("--out", help="Dataset folder to write.")],
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Folder with the reference hand URDFs (default: GGN_HAND_SOURCE or ../shared/data/hands).")] = None,
+    tolerance_mm: Annotated[float, typer.Option("--tolerance-mm", help="Max FK disagreement per link.")] = 1.0,
+) -> None:
+    """Convert CMapDataset grasps to this benchmark's palm pose + joints, verified by FK."""
+    from ggn_bench.data.cmap import import_cmap
+
+    r = import_cmap(path, out, hand_source, tolerance_m=tolerance_mm / 1000.0)
+    for hand, err in sorted(r.max_error_m.items()):
+        console.print(f"{hand}: max FK error {1000 * err:.4f} mm, {r.rejected_fk[hand]} rejected (> {tolerance_mm} mm)")
+    for robot, n in sorted(r.unknown_robot.items()):
+        console.print(f"skipped {n} grasps of robot '{robot}' (no such hand here)")
+    console.print(f"wrote {r.written} of {r.read} grasps ({r.pairs} pairs) to {out}")
+
+
+@app.command("stats")
+def stats_command(
+    root: Annotated[Path, typer.Argument(help="Dataset folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Machine-readable output (hands and pairs).")] = False,
+    by_object: Annotated[bool, typer.Option("--by-object", help="Also list every (hand, object).")] = False,
+) -> None:
+    """Per hand (and object): grasp counts, simulation success, penetration, synthesis pass rate."""
+    from ggn_bench.data.stats import dataset_stats
+
+    st = dataset_stats(root)
+    if as_json:
+        print(json.dumps(st, indent=2, sort_keys=True))
+        return
+    out = Console()
+    table = Table(title=f"{root}: {st['grasps']} grasps")
+    for col in ("hand", "objects", "grasps", "per object min/med/max", "sim success", "pen mm mean/max",
+                "pass rate", "source"):
+        table.add_column(col)
+    for h in st["hands"]:
+        table.add_row(h["hand"], str(h["objects"]), str(h["grasps"]),
+                      f"{h['per_object_min']}/{h['per_object_median']:g}/{h['per_object_max']}",
+                      _pct(h["sim_success_pct"]), f"{_num(h['penetration_mm_mean'])}/{_num(h['penetration_mm_max'])}",
+                      _pct(h["pass_rate_pct"]), h["source"])
+    out.print(table)
+    if by_object:
+        t = Table()
+        for col in ("hand", "object", "grasps", "sim success", "pen mm mean/max", "pass rate"):
+            t.add_column(col)
+        for p in st["pairs"]:
+            t.add_row(p["hand"], p["object"], str(p["grasps"]), _pct(p["sim_success_pct"]),
+                      f"{_num(p['penetration_mm_mean'])}/{_num(p['penetration_mm_max'])}", _pct(p["pass_rate_pct"]))
+        out.print(t)
+
+
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{v:.1f}%"
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"

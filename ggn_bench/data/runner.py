@@ -1,0 +1,207 @@
+"""Synthesis over a grid of (hand, object) pairs: worker processes, resume, manifest.
+
+Each pair is one job (``synthesize_pair``) in a worker process with one torch thread; the
+parent writes the pair's Parquet file atomically when it finishes, so a killed run keeps every
+finished pair and a rerun of the same command skips them. A pair that ran out of rounds is
+written too (with the grasps it has, possibly none) so that a resume does not retry it;
+``manifest.json`` holds the config and one report per pair.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing as mp
+import queue as queue_mod
+import signal
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ggn_bench.data.format import GraspDataset
+from ggn_bench.data.synth import PairReport, SynthConfig, synthesize_pair
+from ggn_bench.errors import GGNError
+
+
+@dataclass(frozen=True)
+class SynthJob:
+    """What ``ggn-bench data synth`` was asked to do."""
+
+    hands: tuple[str, ...]
+    objects: tuple[str, ...]
+    out: Path
+    config: SynthConfig = dataclasses.field(default_factory=SynthConfig)
+    seed: int = 0
+    workers: int = 1
+    hand_source: Path | None = None
+    object_preset: str = "fast"
+
+
+@dataclass
+class SynthSummary:
+    out: Path
+    pairs_total: int
+    pairs_done_before: int
+    reports: list[PairReport] = dataclasses.field(default_factory=list)
+    seconds: float = 0.0
+    interrupted: bool = False
+
+    @property
+    def candidates(self) -> int:
+        return sum(r.candidates for r in self.reports)
+
+    @property
+    def kept(self) -> int:
+        return sum(r.kept for r in self.reports)
+
+
+# ---- worker side ------------------------------------------------------------------------------
+_EVENTS: Any = None  # the parent's event queue, set in each worker
+
+
+def _worker_init(events) -> None:
+    import torch
+
+    global _EVENTS
+    torch.set_num_threads(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    _EVENTS = events
+
+
+def _pair_job(hand_name: str, obj_name: str, cfg: SynthConfig, seed: int, hand_source: str | None,
+              preset: str, emit: Callable[[dict], None] | None = None) -> tuple[pd.DataFrame, PairReport]:
+    from ggn_bench.hands import load_hand
+    from ggn_bench.objects import load_object
+
+    hand = load_hand(hand_name, Path(hand_source) if hand_source else None)
+    obj = load_object(obj_name, preset=preset)
+    events = _EVENTS
+    send = emit or (events.put if events is not None else None)
+    return synthesize_pair(hand, obj, cfg, seed, send)
+
+
+class _Inline:
+    """workers=1: run pairs in this process (same results; easier to debug and profile)."""
+
+    def __init__(self, emit: Callable[[dict], None]) -> None:
+        self.emit = emit
+
+    def submit(self, fn, *args) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, self.emit))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        pass
+
+
+# ---- parent side ------------------------------------------------------------------------------
+def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
+    from ggn_bench.run import _git_commit, _package_versions
+
+    old = ds.manifest()
+    config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
+    if old.get("config") and old["config"] != config:
+        raise GGNError(f"{ds.manifest_path}: this dataset was made with another synthesis config; "
+                       "use a new --out folder (or delete it) to change settings")
+    return {
+        "name": job.out.name,
+        "kind": "synth",
+        "config": config,
+        "seed": job.seed,
+        "hands": sorted(set(old.get("hands", [])) | set(job.hands)),
+        "objects": sorted(set(old.get("objects", [])) | set(job.objects)),
+        "object_preset": job.object_preset,
+        "hand_source": str(job.hand_source) if job.hand_source else None,
+        "packages": _package_versions(),
+        "git_commit": _git_commit(),
+        "created": old.get("created") or datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "pairs": dict(old.get("pairs", {})),
+    }
+
+
+def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None) -> SynthSummary:
+    """Synthesize every pair of ``job`` not yet in ``job.out``; returns what was done."""
+    if job.config.per_object < 1:
+        raise GGNError(f"--per-object must be at least 1, got {job.config.per_object}")
+    ds = GraspDataset(job.out)
+    info = _manifest_info(job, ds)
+    # object-major: a run stopped early has every hand on the objects it reached
+    pairs = [(h, o) for o in job.objects for h in job.hands]
+    todo = [(h, o) for h, o in pairs if not ds.has(h, o)]
+    summary = SynthSummary(job.out, len(pairs), len(pairs) - len(todo))
+    emit = progress or (lambda event: None)
+    ds.write_manifest(info)
+    emit({"event": "start", "pairs": len(pairs), "todo": len(todo), "per_object": job.config.per_object})
+    t0 = time.perf_counter()
+
+    events = None
+    threads = None
+    if job.workers <= 1:
+        import torch
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)  # as in a worker: intra-op threads only fight the simulator
+        executor: Any = _Inline(emit)
+    else:
+        ctx = mp.get_context("spawn")
+        manager = ctx.Manager()
+        events = manager.Queue()
+        executor = ProcessPoolExecutor(max_workers=job.workers, mp_context=ctx, initializer=_worker_init,
+                                       initargs=(events,))
+
+    def drain() -> None:
+        while events is not None:
+            try:
+                emit(events.get_nowait())
+            except queue_mod.Empty:
+                return
+
+    def finish(hand: str, obj: str, fut: Future) -> None:
+        rows, report = fut.result()
+        ds.write(hand, obj, rows)
+        summary.reports.append(report)
+        info["pairs"][f"{hand}/{obj}"] = dataclasses.asdict(report)
+        ds.write_manifest(info)
+        emit({"event": "pair", **dataclasses.asdict(report)})
+
+    src = str(job.hand_source) if job.hand_source else None
+    queued = iter(todo)
+    pending: list[tuple[str, str, Future]] = []
+    try:
+        while True:
+            # keep every worker busy, but queue no more: a kill loses only pairs in flight
+            while len(pending) < max(1, job.workers) and (nxt := next(queued, None)) is not None:
+                h, o = nxt
+                pending.append((h, o, executor.submit(_pair_job, h, o, job.config, job.seed, src,
+                                                      job.object_preset)))
+            if not pending:
+                break
+            drain()
+            done = [p for p in pending if p[2].done()]
+            for p in done:
+                finish(*p)
+                pending.remove(p)
+            if not done:
+                time.sleep(0.2)
+        drain()
+    except KeyboardInterrupt:
+        summary.interrupted = True
+    finally:
+        executor.shutdown(wait=not summary.interrupted, cancel_futures=True)
+        if threads is not None:
+            import torch
+
+            torch.set_num_threads(threads)
+    summary.seconds = time.perf_counter() - t0
+    emit({"event": "end", "seconds": summary.seconds, "interrupted": summary.interrupted})
+    return summary

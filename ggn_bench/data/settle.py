@@ -1,0 +1,82 @@
+"""Close every finger of an optimised grasp onto the object before it is simulated.
+
+The optimiser pulls only the ``n_contact`` chosen contact points onto the surface; the other
+fingers may hover. The protocol's squeeze closes each joint only 15 % of its remaining range,
+so a hovering finger often never touches and the grasp fails for want of a contact. Here each
+finger flexes from its optimised angles towards closing (the squeeze controller's direction
+rule) until any of its links' surface points reaches the object (the SDF of its convex parts, the
+simulator's geometry), then bisects to within a small fraction of the range. Fingers already
+in contact stay where they are; abduction joints never move.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ggn_bench.data.sdf import SDFQuery
+from ggn_bench.hands.model import HandModel
+from ggn_bench.sim.squeeze import squeeze_targets
+
+
+class FingerSettler:
+    """Per-hand bookkeeping (which joints and links belong to which finger)."""
+
+    def __init__(self, hand: HandModel, points_per_link: int = 32) -> None:
+        self.hand = hand
+        self.points = points_per_link
+        self.flex = np.array([j not in hand.spec.abduction_joints for j in hand.actuated_joint_names])
+        self.finger_of_joint = np.full(hand.dof, -1)
+        self.node_finger = np.full(hand.graph.num_nodes, -1)
+        for fi, f in enumerate(hand.spec.fingers):
+            joints = set(hand.finger_joints(f.id))
+            for j, name in enumerate(hand.actuated_joint_names):
+                if name in joints:
+                    self.finger_of_joint[j] = fi
+            links = hand.finger_links(f.id)
+            for k, node in enumerate(hand.graph.node_names):
+                if node in links:
+                    self.node_finger[k] = fi
+        self.n_fingers = len(hand.spec.fingers)
+
+    @torch.no_grad()
+    def _touching(self, q: np.ndarray, root: torch.Tensor, sdf: SDFQuery) -> np.ndarray:
+        """(n, fingers): does any link of the finger touch or enter the object?"""
+        pts = self.hand.surface_points(torch.as_tensor(q), root)[:, :, : self.points]
+        depth = sdf.depth(pts.float()).amax(dim=2).numpy()  # (n, nodes)
+        return np.stack([(depth[:, self.node_finger == f] > 0).any(axis=1) for f in range(self.n_fingers)], axis=1)
+
+    def settle(self, q: np.ndarray, root_T: np.ndarray, sdf: SDFQuery, steps: int = 12, refine: int = 4) -> np.ndarray:
+        """Joint angles (n, J): each finger closed from ``q`` until it touches."""
+        hand = self.hand
+        q = np.asarray(q, dtype=np.float64)
+        _, _, closes_up = squeeze_targets(hand, q, root_T, 0.0, 0.0)
+        delta = np.where(self.flex, np.where(closes_up, hand.upper, hand.lower) - q, 0.0)
+        fj = self.finger_of_joint
+        root = torch.as_tensor(root_T, dtype=torch.float64)
+
+        def q_at(alpha: np.ndarray) -> np.ndarray:
+            a = np.where(fj >= 0, alpha[:, fj.clip(0)], 0.0)
+            return q + a * delta
+
+        n = len(q)
+        lo = np.zeros((n, self.n_fingers))
+        active = ~self._touching(q, root, sdf)
+        hit_any = np.zeros_like(active)
+        for step in range(1, steps + 1):
+            if not active.any():
+                break
+            trial = np.where(active, step / steps, lo)
+            hit = self._touching(q_at(trial), root, sdf) & active
+            lo = np.where(active & ~hit, trial, lo)
+            hit_any |= hit
+            active &= ~hit
+        hi = np.where(hit_any, np.minimum(lo + 1.0 / steps, 1.0), lo)
+        for _ in range(refine):
+            mid = 0.5 * (lo + hi)
+            hit = self._touching(q_at(mid), root, sdf)
+            lo = np.where(hit_any & ~hit, mid, lo)
+            hi = np.where(hit_any & hit, mid, hi)
+        # a finger that never touched goes back to where the optimiser left it
+        lo = np.where(hit_any, hi, 0.0)
+        return np.clip(q_at(lo), hand.lower, hand.upper)

@@ -1,0 +1,118 @@
+"""Synthesis end to end on one object: pass rate, replay, resume, determinism, damaged files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pandas as pd
+import pytest
+
+from ggn_bench.cli import main as cli_main
+from ggn_bench.data.format import GraspDataset
+from ggn_bench.data.optimizer import AnnealingParams
+from ggn_bench.data.runner import SynthJob, run_synthesis
+from ggn_bench.data.stats import dataset_stats
+from ggn_bench.data.synth import SynthConfig
+from ggn_bench.errors import GGNError
+from ggn_bench.run import RunConfig, run_benchmark
+
+HAND, OBJECT = "allegro", "proc40/cube_medium"
+CFG = SynthConfig(per_object=6, batch=24, max_rounds=3, annealing=AnnealingParams(steps=60))
+# Measured: 40-70 % of judged candidates pass on this cube (allegro, 60 steps); the floor
+# leaves room for platform differences in the physics.
+PASS_FLOOR = 0.2
+
+
+def _job(out, **kw) -> SynthJob:
+    return SynthJob(hands=(HAND,), objects=(OBJECT,), out=out, config=kw.pop("config", CFG), **kw)
+
+
+@pytest.fixture(scope="module")
+def synth_set(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth") / "set"
+    summary = run_synthesis(_job(out))
+    return out, summary
+
+
+def test_synthesized_set_passes_the_simulation(synth_set):
+    out, summary = synth_set
+    (report,) = summary.reports
+    assert report.kept == CFG.per_object
+    assert report.pass_rate >= PASS_FLOOR, report
+    df = GraspDataset(out).load(HAND, OBJECT)
+    assert len(df) == CFG.per_object and df["sim_success"].all()
+    assert (df["penetration_mm"] <= CFG.max_penetration_mm).all()
+    terms = json.loads(df["energy_terms"].iloc[0])
+    assert set(terms) == {"fc", "dis", "pen", "spen", "joint"}
+    manifest = GraspDataset(out).manifest()
+    assert manifest["pairs"][f"{HAND}/{OBJECT}"]["kept"] == CFG.per_object
+    st = dataset_stats(out)
+    assert st["grasps"] == CFG.per_object and st["hands"][0]["sim_success_pct"] == 100.0
+
+
+def test_every_stored_grasp_resimulates_to_success(synth_set, tmp_path):
+    out, _ = synth_set
+    s = run_benchmark(RunConfig(method="replay", options={"path": str(out)}, hands=(HAND,), objects=(OBJECT,),
+                                grasps=CFG.per_object, out=tmp_path / "results"))
+    assert s.trials == CFG.per_object and s.successes == CFG.per_object
+
+
+def test_resume_skips_finished_pairs(synth_set):
+    out, _ = synth_set
+    path = GraspDataset(out).path(HAND, OBJECT)
+    before = path.stat().st_mtime_ns
+    again = run_synthesis(_job(out))
+    assert again.pairs_done_before == 1 and again.reports == []
+    assert path.stat().st_mtime_ns == before
+
+
+def test_a_different_config_into_the_same_folder_is_refused(synth_set):
+    out, _ = synth_set
+    with pytest.raises(GGNError, match="another synthesis config"):
+        run_synthesis(_job(out, config=dataclasses.replace(CFG, per_object=7)))
+
+
+def test_same_seed_gives_identical_files(tmp_path):
+    small = dataclasses.replace(CFG, per_object=2, batch=8, max_rounds=2)
+    a = run_synthesis(_job(tmp_path / "a", config=small, seed=3))
+    b = run_synthesis(_job(tmp_path / "b", config=small, seed=3))
+    pa, pb = (GraspDataset(s.out).path(HAND, OBJECT) for s in (a, b))
+    assert pa.read_bytes() == pb.read_bytes()
+    assert a.reports[0].candidates == b.reports[0].candidates
+
+
+def test_corrupt_dataset_file_is_one_clear_error(synth_set, tmp_path, capsys):
+    out, _ = synth_set
+    bad = tmp_path / "bad"
+    df = GraspDataset(out).load(HAND, OBJECT)
+    GraspDataset(bad).write(HAND, OBJECT, df)
+    path = GraspDataset(bad).path(HAND, OBJECT)
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(GGNError, match=r"allegro/proc40_cube_medium\.parquet: corrupt grasp file|corrupt grasp file"):
+        GraspDataset(bad).load(HAND, OBJECT)
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["data", "stats", str(bad)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "corrupt grasp file" in err and str(path.name) in err and "Traceback" not in err
+
+
+def test_stats_cli_json(synth_set, capsys):
+    out, _ = synth_set
+    cli_main(["data", "stats", str(out), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["hands"][0]["hand"] == HAND and doc["pairs"][0]["grasps"] == CFG.per_object
+    cli_main(["data", "stats", str(out), "--by-object"])
+    assert "cube" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_two_workers_give_the_same_files_as_one(synth_set, tmp_path):
+    out, _ = synth_set
+    two = run_synthesis(SynthJob(hands=(HAND,), objects=(OBJECT, "proc40/sphere_medium"), out=tmp_path / "two",
+                                 config=CFG, workers=2))
+    assert len(two.reports) == 2
+    a = pd.read_parquet(GraspDataset(out).path(HAND, OBJECT))
+    b = pd.read_parquet(GraspDataset(tmp_path / "two").path(HAND, OBJECT))
+    pd.testing.assert_frame_equal(a, b)
