@@ -19,6 +19,8 @@ from ggn_bench.errors import GGNError
 COMMAND_GROUPS: dict[str, str] = {
     "hands": "ggn_bench.hands.cli",
     "objects": "ggn_bench.objects.cli",
+    "data": "ggn_bench.data.cli",
+    "train": "ggn_bench.graspgraphnet.cli",
 }
 
 app = typer.Typer(

@@ -19,6 +19,7 @@ ENTRY_POINT_GROUP = "ggn_bench.generators"
 
 # name -> "module:attribute", imported on first use so that listing methods stays cheap
 BUILTINS: dict[str, str] = {
+    "graspgraphnet": "ggn_bench.graspgraphnet.generator:GraspGraphNetGenerator",
     "heuristic": "ggn_bench.generators.heuristic:HeuristicGenerator",
     "random": "ggn_bench.generators.random_grasps:RandomGenerator",
     "replay": "ggn_bench.generators.replay:ReplayGenerator",

@@ -1,0 +1,95 @@
+"""Configuration dataclasses: everything that shapes the network or its training.
+
+``ModelConfig`` is stored in every checkpoint and compared on load; ``TrainConfig`` is stored
+for provenance and to resume a run with the same settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+# Translations enter the network in decimetres so that palm, rotation and joint components of
+# the state and of the velocity are all O(1) (object and hand extents are ~0.1 m).
+TRANSLATION_SCALE = 10.0
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of GraspGraphNet (hidden 128: about 1.5 M parameters)."""
+
+    hidden: int = 128
+    # object encoder: point counts per level (FPS), feature width per level, kNN sizes
+    levels: tuple[int, ...] = (1024, 256, 64, 32)
+    level_width: tuple[int, ...] = (64, 128, 128, 128)
+    knn_within: tuple[int, ...] = (8, 16, 16, 16)  # kNN graph inside each level
+    knn_group: int = 16  # neighbours of the previous level aggregated by each centre
+    fine_level: int = 2  # index into ``levels``: 64 points
+    coarse_level: int = 3  # 32 points
+    # robot encoder
+    link_points: int = 64
+    kinematic_layers: int = 3
+    max_depth: int = 8  # depth embedding table size (deeper nodes share the last entry)
+    # fusion
+    attention_heads: int = 4
+    world_layers: int = 2
+    world_k: int = 8
+    time_dim: int = 64
+    # ablations that change the trained network
+    cross_attention: bool = True
+    world_edges: bool = True
+    direct_regression: bool = False  # predict x1 - x0 from x0 in one pass (trained at t = 0)
+    translation_scale: float = TRANSLATION_SCALE
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ModelConfig:
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - set(names))
+        if unknown:
+            raise ValueError(f"unknown model options: {', '.join(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Flow-matching training (defaults: the paper's recipe, sized for a 2-core CPU)."""
+
+    data: tuple[str, ...] = ("data/train",)  # GraspDataset folders or results runs
+    hands: tuple[str, ...] = ("barrett", "allegro", "shadow")
+    out: str = "runs/graspgraphnet"
+    steps: int = 20000  # total optimiser steps (the cosine schedule's length)
+    objects_per_batch: int = 8
+    grasps_per_object: int = 32
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    warmup_steps: int = 200
+    lambda_q: float = 1.0
+    grad_clip: float = 1.0
+    seed: int = 0
+    cone_deg: float = 30.0  # x0 approach direction within this cone around the target's
+    standoff: tuple[float, float] = (0.02, 0.06)  # x0 palm stand-off beyond the object's extent, m
+    rotation_cost: float = 0.5  # x1 = argmin translation (dm) + rotation_cost * angle (rad)
+    require_success: bool = True  # keep only grasps that passed the protocol
+    max_penetration_mm: float = 5.0
+    bf16: bool = False  # autocast the network (FK and geometry stay fp32)
+    checkpoint_every: int = 250
+    log_every: int = 10
+    max_minutes: float | None = None  # stop (and save) after this wall time; resume later
+    device: str = "auto"  # auto: CUDA when available
+    threads: int = 1
+    model: ModelConfig = field(default_factory=ModelConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+        d["model"] = self.model.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        d = dict(d)
+        model = ModelConfig.from_dict(d.pop("model", {}))
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}, model=model)

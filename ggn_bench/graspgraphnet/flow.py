@@ -1,0 +1,135 @@
+"""Conditional flow matching: start states, target pairing, the loss, and Euler sampling."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ggn_bench.graspgraphnet.encoders import HandContext
+from ggn_bench.graspgraphnet.handgraph import HandGraph
+from ggn_bench.graspgraphnet.model import PALM_DIM, GraspGraphNet, ObjectContext, state_from_grasp
+
+
+# ---- start states ------------------------------------------------------------------------------------
+def _uniform_directions(n: int, gen: torch.Generator) -> torch.Tensor:
+    d = torch.randn(n, 3, generator=gen, dtype=torch.float64)
+    return d / d.norm(dim=1, keepdim=True).clamp_min(1e-12)
+
+
+def _cone_directions(axis: torch.Tensor, cone_rad: float, gen: torch.Generator) -> torch.Tensor:
+    """Uniform on the spherical cap of half-angle ``cone_rad`` around each unit ``axis`` (n, 3)."""
+    n = axis.shape[0]
+    cos_t = 1 - torch.rand(n, generator=gen, dtype=torch.float64) * (1 - math.cos(cone_rad))
+    sin_t = (1 - cos_t**2).clamp_min(0).sqrt()
+    phi = torch.rand(n, generator=gen, dtype=torch.float64) * 2 * math.pi
+    helper = torch.where(axis[:, :1].abs() < 0.9, axis.new_tensor([1.0, 0, 0]), axis.new_tensor([0, 1.0, 0]))
+    u = torch.nn.functional.normalize(torch.cross(helper, axis, dim=1), dim=1)
+    w = torch.cross(axis, u, dim=1)
+    return cos_t[:, None] * axis + sin_t[:, None] * (torch.cos(phi)[:, None] * u + torch.sin(phi)[:, None] * w)
+
+
+def palm_frames_facing(d: torch.Tensor, roll: torch.Tensor) -> torch.Tensor:
+    """Rotations (n, 3, 3) whose +z (palm normal) is -d, rolled by ``roll`` about it."""
+    z = -d
+    helper = torch.where(z[:, :1].abs() < 0.9, z.new_tensor([1.0, 0, 0]), z.new_tensor([0, 1.0, 0]))
+    x = torch.nn.functional.normalize(torch.cross(helper, z, dim=1), dim=1)
+    y = torch.cross(z, x, dim=1)
+    c, s = torch.cos(roll)[:, None], torch.sin(roll)[:, None]
+    return torch.stack([c * x + s * y, -s * x + c * y, z], dim=-1)
+
+
+def start_palms(points: torch.Tensor, n: int, gen: torch.Generator, standoff: tuple[float, float],
+                around: torch.Tensor | None = None, cone_deg: float = 30.0) -> torch.Tensor:
+    """Open-hand start palm frames (n, 4, 4), metres, float64.
+
+    The approach direction d (object -> palm) is uniform on the sphere, or within ``cone_deg``
+    of ``around`` (n, 3); the palm faces the object (+z = -d) with a uniform roll and sits a
+    stand-off beyond the object's extent along d."""
+    d = _uniform_directions(n, gen) if around is None else _cone_directions(around, math.radians(cone_deg), gen)
+    roll = torch.rand(n, generator=gen, dtype=torch.float64) * 2 * math.pi
+    off = standoff[0] + torch.rand(n, generator=gen, dtype=torch.float64) * (standoff[1] - standoff[0])
+    support = (points.to(torch.float64) @ d.T).amax(dim=0)  # (n,)
+    T = torch.eye(4, dtype=torch.float64).repeat(n, 1, 1)
+    T[:, :3, :3] = palm_frames_facing(d, roll)
+    T[:, :3, 3] = d * (support + off)[:, None]
+    return T
+
+
+def nearest_targets(T0: torch.Tensor, T1: torch.Tensor, scale: float, rotation_cost: float) -> torch.Tensor:
+    """For each start palm (n, 4, 4), the index of the nearest annotated palm among T1 (m, 4, 4):
+    translation distance (scaled units) + ``rotation_cost`` x geodesic angle."""
+    dt = torch.cdist(T0[:, :3, 3] * scale, T1[:, :3, 3] * scale)
+    tr = torch.einsum("aij,bij->ab", T0[:, :3, :3], T1[:, :3, :3])
+    ang = torch.arccos(((tr - 1) / 2).clamp(-1, 1))
+    return (dt + rotation_cost * ang).argmin(dim=1)
+
+
+# ---- training pairs and loss ------------------------------------------------------------------------
+@dataclass
+class FlowPairs:
+    x0: torch.Tensor  # (B, 9 + J)
+    x1: torch.Tensor  # (B, 9 + J)
+    sample_obj: torch.Tensor  # (B,) object index within the batch
+
+
+def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[tuple[torch.Tensor, torch.Tensor]],
+               per_object: int, gen: torch.Generator, scale: float, cone_deg: float,
+               standoff: tuple[float, float], rotation_cost: float) -> FlowPairs:
+    """x0 (open hand, approach in a cone around a random annotated grasp's) and x1 (the
+    annotated grasp of that object nearest to x0) for ``per_object`` samples per object.
+
+    ``grasps[o]`` = (palm frames (m, 4, 4) float64 metres, q (m, J) radians)."""
+    x0s, x1s, ids = [], [], []
+    for o, (pts, (T1, q1)) in enumerate(zip(objects_points, grasps)):
+        pick = torch.randint(len(T1), (per_object,), generator=gen)
+        around = -T1[pick, :3, 2]  # target approach: object -> palm, opposite the palm normal
+        T0 = start_palms(pts, per_object, gen, standoff, around, cone_deg)
+        j = nearest_targets(T0, T1, scale, rotation_cost)
+        q0 = hg.open_q.to(torch.float64).expand(per_object, -1)
+        x0s.append(state_from_grasp(hg, T0, q0, scale))
+        x1s.append(state_from_grasp(hg, T1[j], q1[j], scale))
+        ids.append(torch.full((per_object,), o, dtype=torch.long))
+    return FlowPairs(torch.cat(x0s).float(), torch.cat(x1s).float(), torch.cat(ids))
+
+
+def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
+                       pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0) -> dict[str, torch.Tensor]:
+    """MSE(v_palm) + lambda_q MSE(v_q) at x_t = (1 - t) x0 + t x1, t ~ U(0, 1); the
+    direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
+    x0, x1 = pairs.x0, pairs.x1
+    B = x0.shape[0]
+    if model.cfg.direct_regression:
+        t = x0.new_zeros(B)
+    else:
+        t = torch.rand(B, generator=gen).to(x0.device)
+    xt = (1 - t[:, None]) * x0 + t[:, None] * x1
+    target = x1 - x0
+    v = model(hg, hctx, obj, pairs.sample_obj.to(x0.device), xt, t).float()
+    loss_palm = ((v[:, :PALM_DIM] - target[:, :PALM_DIM]) ** 2).mean()
+    loss_q = ((v[:, PALM_DIM:] - target[:, PALM_DIM:]) ** 2).mean()
+    return {"loss": loss_palm + lambda_q * loss_q, "loss_palm": loss_palm, "loss_q": loss_q}
+
+
+# ---- sampling -----------------------------------------------------------------------------------------
+@torch.no_grad()
+def integrate(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext, sample_obj: torch.Tensor,
+              x0: torch.Tensor, steps: int = 3, static_world_edges: bool = False) -> torch.Tensor:
+    """K Euler steps of dx/dt = v from t = 0 to 1 (one step of x1 - x0 for direct regression).
+
+    ``static_world_edges`` builds the world edges once from x0 and keeps them (ablation)."""
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    B = x0.shape[0]
+    if model.cfg.direct_regression:
+        steps = 1
+    edges = None
+    if static_world_edges and model.world_layers is not None:
+        edges = model.world_edges(hg, hctx, obj, sample_obj, x0)
+    x = x0
+    dt = 1.0 / steps
+    for k in range(steps):
+        t = x.new_full((B,), k * dt)
+        x = x + dt * model(hg, hctx, obj, sample_obj, x, t, edges).float()
+    return x

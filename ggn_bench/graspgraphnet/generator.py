@@ -1,0 +1,128 @@
+"""The ``graspgraphnet`` method: K Euler steps of the learned flow from open-hand starts.
+
+Per (hand, object): n start states (approach direction uniform on the sphere, uniform roll,
+open-hand joints, a stand-off beyond the object's extent), all integrated in one batch with
+the object encoded once; the final palm frame (6D orthonormalised) is returned in the object
+frame and the joints in radians, clipped to the URDF limits. The runner converts the palm
+frame to the robot-native root pose with the spec's palm transform.
+
+Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``steps`` (K,
+default 3), ``static_world_edges``, ``threads`` (torch threads during ``generate``, default 1:
+intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
+caller's setting is restored afterwards), ``allow_unseen_hands``; and
+``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
+checkpoint was trained (they select a separately trained ablation checkpoint, they cannot
+switch a module off in a trained one).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from ggn_bench.errors import GGNError
+from ggn_bench.generators.base import GeneratorBase, GraspObject
+from ggn_bench.geometry import matrix_to_pose
+from ggn_bench.grasp import GraspBatch
+from ggn_bench.graspgraphnet.checkpoint import check_hand, load_checkpoint
+from ggn_bench.graspgraphnet.encoders import HandContext
+from ggn_bench.graspgraphnet.flow import integrate, start_palms
+from ggn_bench.graspgraphnet.handgraph import HandGraph
+from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
+from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
+from ggn_bench.hands.model import HandModel
+
+GENERATOR_VERSION = "1"
+# option -> (ModelConfig field, value of that field when the option is on)
+ARCHITECTURE_OPTIONS = {"no_cross_attention": ("cross_attention", False), "no_world_edges": ("world_edges", False),
+                        "direct_regression": ("direct_regression", True)}
+
+
+class GraspGraphNetGenerator(GeneratorBase):
+    name = "graspgraphnet"
+
+    def __init__(self, checkpoint: str | None = None, steps: int = 3, static_world_edges: bool = False,
+                 threads: int = 1, allow_unseen_hands: bool = False, standoff: tuple[float, float] | None = None,
+                 no_cross_attention: bool | None = None, no_world_edges: bool | None = None,
+                 direct_regression: bool | None = None, **options: Any) -> None:
+        if options:
+            raise TypeError(f"unknown graspgraphnet options: {', '.join(sorted(options))}")
+        super().__init__(checkpoint=checkpoint, steps=steps, static_world_edges=static_world_edges)
+        if int(steps) < 1:
+            raise GGNError(f"graspgraphnet: steps must be >= 1, got {steps}")
+        self.steps, self.static_world_edges, self.allow_unseen = int(steps), bool(static_world_edges), bool(allow_unseen_hands)
+        self.threads = int(threads)
+        self.model, self.info = load_checkpoint(checkpoint)
+        cfg = self.model.cfg
+        asked = {"no_cross_attention": no_cross_attention, "no_world_edges": no_world_edges,
+                 "direct_regression": direct_regression}
+        for opt, value in asked.items():
+            if value is None:
+                continue
+            fld, on = ARCHITECTURE_OPTIONS[opt]
+            if (getattr(cfg, fld) == on) != bool(value):
+                raise GGNError(f"{self.info.path}: --opt {opt}={str(bool(value)).lower()} asks for a model with "
+                               f"{fld}={on if value else not on}, but this checkpoint was trained with "
+                               f"{fld}={getattr(cfg, fld)}; pass the matching checkpoint with --opt checkpoint=PATH")
+        train_standoff = self.info.train_config.get("standoff", (0.02, 0.06))
+        self.standoff = tuple(float(v) for v in (standoff if standoff is not None else train_standoff))
+        self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
+        self._graphs: dict[tuple[str, str], tuple[HandGraph, HandContext]] = {}
+        self._hier = HierarchyCache(cfg.levels, cfg.knn_within, cfg.knn_group)
+        self._objects: dict[str, Any] = {}
+
+    # ---- caches (untimed) ------------------------------------------------------------------------------
+    def _graph(self, hand: HandModel) -> tuple[HandGraph, HandContext]:
+        """The hand's graph tensors and its state-independent embeddings (link shape codes,
+        joint-attribute embeddings): constants of the hand, computed once."""
+        key = (hand.name, hand.spec.content_hash())
+        if key not in self._graphs:
+            check_hand(self.info, hand, self.allow_unseen)
+            hg = HandGraph.from_hand(hand, self.model.cfg.translation_scale)
+            with torch.no_grad():
+                self._graphs[key] = (hg, self.model.hand_context(hg))
+        return self._graphs[key]
+
+    def _object(self, obj: GraspObject):
+        key = object_key(obj)
+        if key not in self._objects:
+            if len(self._objects) > 64:
+                self._objects.clear()
+            self._objects[key] = (object_batch([obj], self._hier, self.model.cfg.translation_scale),
+                                  torch.as_tensor(np.asarray(obj.points), dtype=torch.float64))
+        return self._objects[key]
+
+    def prepare(self, hand: HandModel, obj: GraspObject) -> None:
+        """Hand constants and the object's FPS/kNN hierarchy; the object encoding itself is
+        computed (and timed) in ``generate``."""
+        self._graph(hand)
+        self._object(obj)
+
+    # ---- generation (timed) -------------------------------------------------------------------------------
+    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
+        previous = torch.get_num_threads()
+        if self.threads > 0 and self.threads != previous:
+            torch.set_num_threads(self.threads)
+        try:
+            with torch.no_grad():
+                return self._generate(hand, obj, n, seed)
+        finally:
+            if torch.get_num_threads() != previous:
+                torch.set_num_threads(previous)
+
+    def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
+        hg, hctx = self._graph(hand)
+        ob, points = self._object(obj)
+        scale = self.model.cfg.translation_scale
+        gen = torch.Generator().manual_seed(int(seed))
+        T0 = start_palms(points, n, gen, self.standoff)
+        x0 = state_from_grasp(hg, T0, hg.open_q.to(torch.float64).expand(n, -1), scale).float()
+        octx = self.model.encode_objects(ob)
+        sample_obj = torch.zeros(n, dtype=torch.long)
+        x = integrate(self.model, hg, hctx, octx, sample_obj, x0, self.steps, self.static_world_edges)
+        palm_T, q = grasp_from_state(hg, x.double(), scale, clip=True)
+        q = torch.minimum(torch.maximum(q, hg.lower.double()), hg.upper.double())
+        return GraspBatch(hand.name, matrix_to_pose(palm_T.numpy()), q.numpy(),
+                          info={"checkpoint": str(self.info.path), "steps": self.steps})

@@ -1,0 +1,116 @@
+"""The ``graspgraphnet`` generator: valid grasps near the object, options, checkpoint errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ggn_bench.errors import GGNError
+from ggn_bench.generators.registry import create_generator
+from ggn_bench.grasp import problems
+from ggn_bench.graspgraphnet import checkpoint as ckpt
+from ggn_bench.graspgraphnet.generator import GraspGraphNetGenerator
+from ggn_bench.hands import load_hand
+
+
+@pytest.mark.parametrize("name", ["allegro", "allegro_wo_f2", "barrett"])
+def test_grasps_are_valid_and_near_the_object(tiny_checkpoint, objects, name):
+    hand, obj = load_hand(name), objects["sphere"]
+    gen = create_generator("graspgraphnet", checkpoint=str(tiny_checkpoint))
+    gen.prepare(hand, obj)
+    batch = gen.generate(hand, obj, 16, seed=0)
+    assert batch.palm_pose.shape == (16, 7) and batch.q.shape == (16, hand.dof)
+    assert np.isfinite(batch.palm_pose).all() and np.isfinite(batch.q).all()
+    assert ((batch.q >= hand.lower - 1e-9) & (batch.q <= hand.upper + 1e-9)).all()
+    assert problems(batch, hand, 16) == [None] * 16
+    dist = np.linalg.norm(batch.palm_pose[:, None, :3] - obj.points[None], axis=-1).min(axis=1)
+    assert (dist < 0.15).all(), dist.max()
+    assert gen.version.endswith(ckpt.file_sha256(tiny_checkpoint)[:12])
+    again = gen.generate(hand, obj, 16, seed=0)
+    assert np.array_equal(again.palm_pose, batch.palm_pose)
+
+
+@pytest.mark.parametrize("opts", [dict(steps=1), dict(steps=10), dict(static_world_edges=True)])
+def test_inference_options(tiny_checkpoint, objects, hands, opts):
+    gen = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), **opts)
+    b = gen.generate(hands["allegro"], objects["box"], 5, seed=1)
+    assert np.isfinite(b.q).all()
+
+
+def test_missing_default_checkpoint_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(ckpt, "DEFAULT_CHECKPOINT", tmp_path / "none.pt")
+    with pytest.raises(GGNError, match="no shipped GraspGraphNet checkpoint.*--opt checkpoint=PATH"):
+        GraspGraphNetGenerator()
+    with pytest.raises(GGNError, match="not found"):
+        GraspGraphNetGenerator(checkpoint=str(tmp_path / "missing.pt"))
+
+
+def test_checkpoint_for_another_hand_set(tiny_checkpoint, objects):
+    gen = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint))
+    shadow = load_hand("shadow_wo_f1")
+    with pytest.raises(GGNError, match=r"trained for hands allegro, barrett; 'shadow_wo_f1' is neither"):
+        gen.generate(shadow, objects["box"], 2, seed=0)
+    ok = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), allow_unseen_hands=True)
+    assert ok.generate(shadow, objects["box"], 2, seed=0).q.shape == (2, shadow.dof)
+
+
+def _tampered(src, dst, fn):
+    doc = torch.load(src, weights_only=True)
+    fn(doc)
+    torch.save(doc, dst)
+    return dst
+
+
+def test_incompatible_checkpoints_name_the_file_and_the_difference(tiny_checkpoint, tmp_path):
+    def smaller(doc):
+        doc["model_config"]["hidden"] = 64
+    bad = _tampered(tiny_checkpoint, tmp_path / "hidden64.pt", smaller)
+    with pytest.raises(GGNError, match=r"hidden64\.pt: weights do not fit.*shape mismatches"):
+        GraspGraphNetGenerator(checkpoint=str(bad))
+
+    def unknown(doc):
+        doc["model_config"]["wings"] = 2
+    bad = _tampered(tiny_checkpoint, tmp_path / "wings.pt", unknown)
+    with pytest.raises(GGNError, match=r"wings\.pt: incompatible model config: unknown model options: wings"):
+        GraspGraphNetGenerator(checkpoint=str(bad))
+
+    def old(doc):
+        doc["format_version"] = 0
+    bad = _tampered(tiny_checkpoint, tmp_path / "old.pt", old)
+    with pytest.raises(GGNError, match="format version 0"):
+        GraspGraphNetGenerator(checkpoint=str(bad))
+
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(GGNError, match=r"junk\.pt: not a readable GraspGraphNet checkpoint"):
+        GraspGraphNetGenerator(checkpoint=str(junk))
+
+
+def test_architecture_options_must_match_the_checkpoint(tiny_checkpoint):
+    with pytest.raises(GGNError, match="trained with cross_attention=True"):
+        GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), no_cross_attention=True)
+    GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), no_cross_attention=False, direct_regression=False)
+    with pytest.raises(GGNError, match="bad options"):
+        create_generator("graspgraphnet", checkpoint=str(tiny_checkpoint), colour="red")
+
+
+@pytest.mark.skipif(not ckpt.DEFAULT_CHECKPOINT.is_file(), reason="no checkpoint shipped yet")
+def test_shipped_checkpoint_runs_on_an_ablated_hand(objects):
+    gen = GraspGraphNetGenerator()
+    assert {"barrett", "allegro", "shadow"} <= set(gen.info.hands)
+    hand = load_hand("allegro_wo_f2")
+    b = gen.generate(hand, objects["sphere"], 4, seed=0)
+    assert problems(b, hand, 4) == [None] * 4
+    assert ckpt.DEFAULT_CHECKPOINT.stat().st_size <= 20 * 2**20
+
+
+def test_generate_uses_its_own_thread_count_and_restores_the_callers(tiny_checkpoint, objects, hands):
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        gen = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint))  # threads=1 by default
+        gen.generate(hands["barrett"], objects["box"], 2, seed=0)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

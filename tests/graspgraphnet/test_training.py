@@ -1,0 +1,89 @@
+"""Training: the loss goes down, runs are deterministic and resume exactly; data readers."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from ggn_bench.data.format import GRASP_SCHEMA, GraspDataset
+from ggn_bench.errors import GGNError
+from ggn_bench.graspgraphnet.data import data_hash, read_grasps
+from ggn_bench.graspgraphnet.train import Trainer
+
+from .conftest import tiny_config
+
+
+def _eval_loss(trainer: Trainer, steps=(0, 1)) -> float:
+    trainer.model.eval()
+    with torch.no_grad():
+        return float(np.mean([float(trainer.batch_loss(s)[0]["loss"]) for s in steps]))
+
+
+def test_tiny_training_lowers_the_loss(tmp_path, tiny_set, hands):
+    cfg = tiny_config(tmp_path, steps=30, hands=("barrett",))
+    tr = Trainer(cfg, tiny_set, hands)
+    before = _eval_loss(tr)
+    res = tr.run()
+    after = _eval_loss(tr)
+    assert res.step == 30
+    assert after < 0.7 * before, (before, after)
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert log[-1]["step"] == 30 and {"loss", "loss_palm", "loss_q", "lr", "samples_per_s"} <= set(log[-1])
+    assert (tmp_path / "loss.png").stat().st_size > 0
+    assert (tmp_path / "model.pt").is_file() and (tmp_path / "last.pt").is_file()
+
+
+def test_training_is_deterministic_and_resumes_exactly(tmp_path, tiny_set, hands):
+    full = Trainer(tiny_config(tmp_path / "a", steps=4), tiny_set, hands)
+    full.run()
+    again = Trainer(tiny_config(tmp_path / "b", steps=4), tiny_set, hands)
+    again.run()
+    half = Trainer(tiny_config(tmp_path / "c", steps=4), tiny_set, hands)
+    assert half.run(until=2).step == 2
+    resumed = Trainer(tiny_config(tmp_path / "c", steps=4), tiny_set, hands)
+    assert resumed.resume() and resumed.step == 2
+    resumed.run(resume=False)
+    for (k, a), b, c in zip(full.model.state_dict().items(), again.model.state_dict().values(),
+                            resumed.model.state_dict().values()):
+        assert torch.equal(a, b), k
+        assert torch.equal(a, c), k
+    with pytest.raises(GGNError, match=r"other settings \(lr=0\.001\)"):
+        Trainer(dataclasses.replace(tiny_config(tmp_path / "c", steps=4), lr=5e-4), tiny_set, hands).resume()
+
+
+def test_resume_refuses_other_data(tmp_path, tiny_set, hands):
+    Trainer(tiny_config(tmp_path, steps=1), tiny_set, hands).run()
+    tr = Trainer(tiny_config(tmp_path, steps=2), tiny_set, hands)
+    tr.data.hash, old = "0" * 16, tr.data.hash
+    try:
+        with pytest.raises(GGNError, match="trained on data"):
+            tr.resume()
+    finally:
+        tr.data.hash = old
+
+
+def _rows(hand, obj, n, **extra):
+    return pd.DataFrame({"hand": hand, "object": obj, "palm_pose": [[0.0, 0, 0.1, 1, 0, 0, 0]] * n,
+                         "q": [[0.1] * 4] * n, **extra})
+
+
+def test_reads_results_runs_and_grasp_datasets(tmp_path):
+    run = tmp_path / "results" / "run-a" / "chunks" / "barrett"
+    run.mkdir(parents=True)
+    _rows("barrett", "o1", 4, success=[True, True, False, True], penetration_mm=[1.0, 9.0, 0.0, np.nan],
+          failure=[None] * 4).to_parquet(run / "o1.parquet")
+    ds = GraspDataset(tmp_path / "ds")
+    rows = _rows("barrett", "o2", 3, hand_hash="h", object_hash="o", source="synth", energy=0.0, energy_terms="{}",
+                 sim_success=[True, False, True], final_displacement_m=0.0, penetration_mm=[0.0, 0.0, 6.0],
+                 contact_links=3)
+    ds.write("barrett", "o2", rows[GRASP_SCHEMA.names])
+    df = read_grasps([tmp_path / "results", tmp_path / "ds"], hands=["barrett"])
+    assert sorted(df.groupby("object").size().items()) == [("o1", 2), ("o2", 1)]
+    assert data_hash(df) == data_hash(df.iloc[::-1])
+    with pytest.raises(GGNError, match="no training grasps"):
+        read_grasps([tmp_path / "nothing"])
