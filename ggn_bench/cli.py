@@ -66,10 +66,10 @@ def main(argv: list[str] | None = None) -> None:
     except typer.Abort:
         _err.print("aborted")
         sys.exit(130)
-    except Exception as exc:  # click usage errors arrive here in non-standalone mode
-        import click
-
-        if isinstance(exc, click.ClickException):
+    except Exception as exc:
+        # Usage errors (unknown option, bad value) arrive here in non-standalone mode. typer
+        # vendors its own click, so match the interface rather than a class.
+        if callable(getattr(exc, "show", None)) and isinstance(getattr(exc, "exit_code", None), int):
             exc.show()
             sys.exit(exc.exit_code)
         raise

@@ -157,3 +157,8 @@ def test_spec_bad_yaml(capsys, tmp_path):
     spec = write(tmp_path, "name: toy\nurdf: [unclosed\n", "spec.yaml")
     code, _, err = cli(capsys, "hands", "check", str(spec))
     assert_one_line_error(code, err, "spec.yaml:", "not valid YAML")
+
+
+def test_usage_error_is_not_a_traceback(capsys):
+    code, _, err = cli(capsys, "hands", "list", "--bogus")
+    assert code == 2 and "Traceback" not in err and "--bogus" in err
