@@ -87,3 +87,30 @@ def test_reads_results_runs_and_grasp_datasets(tmp_path):
     assert data_hash(df) == data_hash(df.iloc[::-1])
     with pytest.raises(GGNError, match="no training grasps"):
         read_grasps([tmp_path / "nothing"])
+
+
+@pytest.mark.parametrize("cone_deg, min_angle_deg", [(30.0, None), (180.0, 150.0)])
+def test_start_cone_bounds_the_approach(cone_deg, min_angle_deg):
+    """cone 30: every start within 30 degrees of its target's approach; cone 180: the starts
+    cover the sphere (as the generator's uniform starts do), including the far side."""
+    from ggn_bench.graspgraphnet.flow import start_palms
+
+    gen = torch.Generator().manual_seed(0)
+    pts = torch.randn(256, 3, dtype=torch.float64) * 0.03
+    axis = torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64).expand(2000, 3)
+    T = start_palms(pts, 2000, gen, (0.02, 0.06), axis, cone_deg)
+    d = torch.nn.functional.normalize(T[:, :3, 3], dim=1)
+    angle = torch.rad2deg(torch.arccos((d * axis).sum(1).clamp(-1, 1)))
+    assert torch.allclose(T[:, :3, 2], -d, atol=1e-9), "palm normal faces the object"
+    assert float(angle.max()) <= cone_deg + 1e-6
+    if min_angle_deg is not None:
+        assert float(angle.max()) >= min_angle_deg
+        assert abs(float(d[:, 2].mean())) < 0.05, "uniform: no bias towards the target's side"
+
+
+def test_cli_passes_the_start_cone(tmp_path):
+    from ggn_bench.graspgraphnet.cli import make_config
+
+    cfg = make_config(["d"], "allegro", tmp_path, 10, 2, 4, 3e-4, 0, False, None, "cpu", 1, 5, False, False, False,
+                      cone_deg=180.0)
+    assert cfg.cone_deg == 180.0 and cfg.to_dict()["cone_deg"] == 180.0
