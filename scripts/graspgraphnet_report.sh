@@ -1,36 +1,48 @@
 #!/usr/bin/env bash
-# The GraspGraphNet evaluation: the shipped model beside `heuristic` on bench40 and proc40 for the
-# 3 base hands and the 7 finger-removal variants, the K sweep and the static-world-edge ablation
-# on the base hands, then one report (markdown + plots) under results/graspgraphnet-report/.
+# The GraspGraphNet evaluation, written to results/graspgraphnet-report/:
+#   bench40.md  the shipped model beside `heuristic` on bench40 for the 3 base hands and the 7
+#               finger-removal variants (Table I + Table II);
+#   proc40.md   the same two methods on proc40 for the base hands, plus the ablations of the
+#               same checkpoint: K = 1 / 10 Euler steps and static world edges (and, when given,
+#               the separately trained direct-regression / no-cross-attention checkpoints).
+# Runs go to $RUNS/<set>/ (not committed); plots next to each report.
 #
-#   GRASPS=100 WORKERS=2 scripts/graspgraphnet_report.sh          # the paper's grid (hours on a CPU)
-#   GRASPS=10 scripts/graspgraphnet_report.sh                     # what results/ holds
+#   GRASPS=100 WORKERS=2 scripts/graspgraphnet_report.sh     # the paper's grid (many CPU-hours)
+#   GRASPS=10 scripts/graspgraphnet_report.sh                # what results/ holds
+#   DIRECT_CHECKPOINT=runs/ggn-direct/model.pt NO_XATTN_CHECKPOINT=runs/ggn-noxattn/model.pt ...
 #
 # bench40 needs the reference objects: GGN_GSO_DIR / GGN_CMAP_DIR (or GGN_SHARED_DATA).
-# Every run is resumable: rerun the script after an interruption and finished chunks are kept.
+# Every run resumes: rerun the script after an interruption and finished chunks are kept.
 set -euo pipefail
 
 GRASPS="${GRASPS:-100}"
 WORKERS="${WORKERS:-2}"
-OUT="${OUT:-results}"
-REPORT="${REPORT:-$OUT/graspgraphnet-report}"
-OBJECTS="${OBJECTS:-proc40,bench40}"
+RUNS="${RUNS:-results/eval}"
+REPORT="${REPORT:-results/graspgraphnet-report}"
 BASE="barrett,allegro,shadow"  # the hands the checkpoint was trained on (leap is not)
-HANDS="$BASE,allegro_wo_f1,allegro_wo_f2,allegro_wo_f3,shadow_wo_f1,shadow_wo_f2,shadow_wo_f3,shadow_wo_f4"
+ABLATED="allegro_wo_f1,allegro_wo_f2,allegro_wo_f3,shadow_wo_f1,shadow_wo_f2,shadow_wo_f3,shadow_wo_f4"
 
-run() { ggn-bench run --grasps "$GRASPS" --workers "$WORKERS" --out "$OUT" "$@"; }
+run() { ggn-bench run --grasps "$GRASPS" --workers "$WORKERS" "$@"; }
 
-# Main table and finger-removal table: every hand, both object sets, both methods.
-run --method graspgraphnet --hand "$HANDS" --objects "$OBJECTS"
-run --method heuristic --hand "$HANDS" --objects "$OBJECTS"
+# bench40: every hand, both methods.
+run --out "$RUNS/bench40" --method graspgraphnet --hand "$BASE,$ABLATED" --objects bench40
+run --out "$RUNS/bench40" --method heuristic --hand "$BASE,$ABLATED" --objects bench40
 
-# Ablations of the same checkpoint on the base hands (proc40): K and static world edges.
+# proc40: base hands, both methods, then the inference-time ablations of the shipped checkpoint.
+run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40
+run --out "$RUNS/proc40" --method heuristic --hand "$BASE" --objects proc40
 for k in 1 10; do
-  run --method graspgraphnet --hand "$BASE" --objects proc40 --opt steps="$k"
+  run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt steps="$k"
 done
-run --method graspgraphnet --hand "$BASE" --objects proc40 --opt static_world_edges=true
+run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt static_world_edges=true
+for ckpt in "${DIRECT_CHECKPOINT:-}" "${NO_XATTN_CHECKPOINT:-}"; do
+  if [[ -n "$ckpt" ]]; then
+    run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt checkpoint="$ckpt"
+  fi
+done
 
 mkdir -p "$REPORT"
-ggn-bench report "$OUT"/graspgraphnet-s0-n"$GRASPS"-* "$OUT"/heuristic-s0-n"$GRASPS"-* \
-  --out "$REPORT/report.md" --plots "$REPORT"
-echo "report: $REPORT/report.md"
+for set in bench40 proc40; do
+  ggn-bench report "$RUNS/$set" --out "$REPORT/$set.md" --plots "$REPORT/$set"
+done
+echo "reports: $REPORT/bench40.md $REPORT/proc40.md"
