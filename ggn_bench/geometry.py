@@ -100,3 +100,14 @@ def rot6d_to_matrix(d6: torch.Tensor) -> torch.Tensor:
 def matrix_to_rot6d(R: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) matrices to (..., 6): the first two columns."""
     return torch.cat([R[..., :, 0], R[..., :, 1]], dim=-1)
+
+
+def farthest_point_indices(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """Indices (k,) of a greedy farthest-point subsample of ``points`` (n, 3), n >= k; deterministic."""
+    chosen = np.empty(k, dtype=int)
+    chosen[0] = start
+    dist = np.linalg.norm(points - points[start], axis=1)
+    for i in range(1, k):
+        chosen[i] = int(np.argmax(dist))
+        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
+    return chosen

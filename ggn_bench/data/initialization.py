@@ -17,6 +17,7 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from ggn_bench.geometry import farthest_point_indices
 from ggn_bench.hands.model import HandModel
 from ggn_bench.sim.squeeze import squeeze_targets
 
@@ -39,16 +40,6 @@ def closing_limits(hand: HandModel) -> np.ndarray:
     return np.where(closes_up[0], hand.upper, hand.lower)
 
 
-def _fps_indices(points: np.ndarray, k: int, start: int) -> np.ndarray:
-    chosen = np.empty(k, dtype=int)
-    chosen[0] = start
-    dist = np.linalg.norm(points - points[start], axis=1)
-    for i in range(1, k):
-        chosen[i] = int(np.argmax(dist))
-        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
-    return chosen
-
-
 def _frames(z: np.ndarray, roll: np.ndarray) -> np.ndarray:
     """Rotations (n, 3, 3) with third column ``z`` and a ``roll`` about it."""
     helper = np.where(np.abs(z[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
@@ -64,7 +55,7 @@ def initial_states(hand: HandModel, hull: trimesh.Trimesh, n: int, rng: np.rando
     """(n, 9 + J) states [palm translation, palm 6D rotation, q] around ``hull``."""
     dense, faces = trimesh.sample.sample_surface(hull, 20 * n, seed=int(rng.integers(2**31)))
     dense = np.asarray(dense)
-    idx = _fps_indices(dense, n, start=int(rng.integers(len(dense))))
+    idx = farthest_point_indices(dense, n, start=int(rng.integers(len(dense))))
     p, normal = dense[idx], hull.face_normals[faces[idx]]
     # tilt the approach direction inside a cone around the inward normal
     tilt = rng.uniform(0.0, params.max_tilt, n)

@@ -20,7 +20,7 @@ import torch
 import trimesh
 
 from ggn_bench.errors import HandError, URDFError
-from ggn_bench.geometry import axis_angle_to_matrix, pose_to_matrix
+from ggn_bench.geometry import axis_angle_to_matrix, farthest_point_indices, pose_to_matrix
 from ggn_bench.hands.spec import HandSpec
 from ggn_bench.hands.urdf import MOVABLE, read_urdf_tree, resolve_mesh_path
 
@@ -476,10 +476,4 @@ def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndar
     if n <= k:
         reps = np.resize(np.arange(n), k)
         return points[reps]
-    chosen = np.empty(k, dtype=int)
-    chosen[0] = start
-    dist = np.linalg.norm(points - points[start], axis=1)
-    for i in range(1, k):
-        chosen[i] = int(np.argmax(dist))
-        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
-    return points[chosen]
+    return points[farthest_point_indices(points, k, start)]
