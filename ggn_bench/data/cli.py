@@ -28,6 +28,7 @@ def synth_command(
     batch: Annotated[int, typer.Option("--batch", help="Candidates optimised per round.")] = 128,
     steps: Annotated[int | None, typer.Option("--steps", help="Annealing steps per round.")] = None,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds per pair before giving up on the count.")] = 8,
+    contact_rule: Annotated[str, typer.Option("--contact-rule", help="Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger).")] = "any",
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
 ) -> None:
@@ -37,7 +38,7 @@ def synth_command(
     from ggn_bench.hands import hand_names
     from ggn_bench.objects import resolve_object_set
 
-    cfg = SynthConfig(per_object=per_object, batch=batch, max_rounds=max_rounds)
+    cfg = SynthConfig(per_object=per_object, batch=batch, max_rounds=max_rounds, contact_rule=contact_rule)
     if steps is not None:
         cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
     job = SynthJob(hands=tuple(hand_names(hands)), objects=tuple(resolve_object_set(objects)), out=out,

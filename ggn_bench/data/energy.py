@@ -50,6 +50,7 @@ class HandGeometry:
 
     cand_link: torch.Tensor  # (C,) index into hand.link_names
     cand_local: torch.Tensor  # (C, 3) in the link frame
+    cand_finger: torch.Tensor  # (C,) index into hand.spec.fingers, -1 on the palm
     node_link: torch.Tensor  # (N,) graph node -> link index
     pen_link: torch.Tensor  # (K,) links with geometry
     pen_local: torch.Tensor  # (K, P, 3) surface points per such link
@@ -77,11 +78,14 @@ class HandGeometry:
         cand_local = [p for pts in cands.values() for p in pts]
         g = hand.graph
         finger_of_node = np.full(g.num_nodes, -1)
+        finger_of_link: dict[str, int] = {}
         for fi, f in enumerate(hand.spec.fingers):
             members = hand.finger_links(f.id)
+            finger_of_link.update({name: fi for name in members})
             for k, name in enumerate(g.node_names):
                 if name in members:
                     finger_of_node[k] = fi
+        cand_finger = [finger_of_link.get(lk, -1) for lk, pts in cands.items() for _ in pts]
         has_geometry = np.abs(g.node_points).sum(axis=(1, 2)) > 0
         spen_nodes = np.flatnonzero((finger_of_node >= 0) & has_geometry)
         spen_node = np.repeat(spen_nodes, SPEN_POINTS_PER_LINK)
@@ -91,6 +95,7 @@ class HandGeometry:
         return cls(
             cand_link=torch.as_tensor(cand_link, dtype=torch.long),
             cand_local=t(cand_local),
+            cand_finger=torch.as_tensor(cand_finger, dtype=torch.long),
             node_link=torch.as_tensor(g.node_link_index, dtype=torch.long),
             pen_link=torch.as_tensor(g.node_link_index[has_geometry], dtype=torch.long),
             pen_local=t(g.node_points[has_geometry, :PEN_POINTS_PER_LINK]),
@@ -101,6 +106,48 @@ class HandGeometry:
             lower=t(hand.lower),
             upper=t(hand.upper),
         )
+
+
+CONTACT_SLOTS = ("any", "per_finger")
+
+
+@dataclass(frozen=True)
+class ContactSlots:
+    """Which contact candidates each of the n contact indices may take.
+
+    ``any`` is DexGraspNet's rule: every index ranges over all candidates, so a finger (often the
+    thumb) may carry none and, closing in the squeeze, push the object out. ``per_finger`` gives
+    index i the candidates of finger i (cycling; at least one index per finger), which makes
+    every finger, and so the opposition between thumb and fingers, part of the force closure.
+    """
+
+    pools: tuple[torch.Tensor, ...]  # per index: the candidate indices it may take
+    num_candidates: int
+
+    @classmethod
+    def build(cls, geo: HandGeometry, n_contact: int, rule: str = "any") -> ContactSlots:
+        C = geo.num_candidates
+        if rule == "any":
+            return cls(tuple(torch.arange(C) for _ in range(n_contact)), C)
+        if rule == "per_finger":
+            fingers = [f for f in torch.unique(geo.cand_finger).tolist() if f >= 0]
+            if not fingers:
+                raise GGNError("contact rule 'per_finger' needs candidates on the fingers; this hand has none")
+            n = max(n_contact, len(fingers))
+            pools = [torch.nonzero(geo.cand_finger == fingers[i % len(fingers)]).flatten() for i in range(n)]
+            return cls(tuple(pools), C)
+        raise GGNError(f"unknown contact rule '{rule}'; choose one of {', '.join(CONTACT_SLOTS)}")
+
+    @property
+    def n(self) -> int:
+        return len(self.pools)
+
+    def draw(self, batch: int, generator: torch.Generator) -> torch.Tensor:
+        """(batch, n) random contact indices, each from its own pool."""
+        if all(len(p) == self.num_candidates for p in self.pools):  # 'any': one call, as before
+            return torch.randint(self.num_candidates, (batch, self.n), generator=generator)
+        cols = [p[torch.randint(len(p), (batch,), generator=generator)] for p in self.pools]
+        return torch.stack(cols, dim=1)
 
 
 @dataclass

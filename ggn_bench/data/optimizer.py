@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.data.energy import TERMS, Energy
+from ggn_bench.data.energy import TERMS, ContactSlots, Energy
 
 
 @dataclass(frozen=True)
@@ -59,14 +59,19 @@ def _record(e: Energy) -> list[float]:
     return [float(e.total.mean())] + [float(e.terms[k].mean()) for k in TERMS]
 
 
-def anneal(fn: EnergyFn, pose: torch.Tensor, contacts: torch.Tensor, num_candidates: int,
+def anneal(fn: EnergyFn, pose: torch.Tensor, contacts: torch.Tensor, slots: ContactSlots | int,
            lower: torch.Tensor, upper: torch.Tensor, params: AnnealingParams = AnnealingParams(),
            generator: torch.Generator | None = None) -> AnnealResult:
-    """Minimise ``fn`` over states ``pose`` (B, 9 + J) and contact indices (B, n) < num_candidates.
+    """Minimise ``fn`` over states ``pose`` (B, 9 + J) and contact indices (B, n).
 
+    ``slots`` says which candidates each index may be re-drawn from (an int C: any of C).
     ``lower``/``upper`` bound the joint columns (9:). Deterministic for a seeded ``generator``."""
     g = generator or torch.Generator().manual_seed(0)
     B, n = contacts.shape
+    if isinstance(slots, int):
+        slots = ContactSlots(tuple(torch.arange(slots) for _ in range(n)), slots)
+    if slots.n != n:
+        raise ValueError(f"contacts have {n} columns but the slots define {slots.n}")
     pose = pose.detach().clone()
     pose[:, 9:] = torch.minimum(torch.maximum(pose[:, 9:], lower), upper)
     energy, grad = _evaluate(fn, pose, contacts)
@@ -81,7 +86,7 @@ def anneal(fn: EnergyFn, pose: torch.Tensor, contacts: torch.Tensor, num_candida
         new_pose = pose - s * grad / (ema.sqrt() + 1e-6)
         new_pose[:, 9:] = torch.minimum(torch.maximum(new_pose[:, 9:], lower), upper)
         switch = torch.rand(B, n, generator=g) < params.switch_possibility
-        new_contacts = torch.where(switch, torch.randint(num_candidates, (B, n), generator=g), contacts)
+        new_contacts = torch.where(switch, slots.draw(B, g), contacts)
         new_energy, new_grad = _evaluate(fn, new_pose, new_contacts)
         u = torch.rand(B, generator=g, dtype=pose.dtype)
         accept = u < torch.exp((energy.total - new_energy.total) / temperature)

@@ -105,12 +105,20 @@ class _Inline:
 
 
 # ---- parent side ------------------------------------------------------------------------------
+def _as_read(config: dict[str, Any]) -> dict[str, Any]:
+    try:
+        return json.loads(json.dumps(SynthConfig.from_dict(config).to_dict()))
+    except TypeError:  # a field this version does not know: certainly another config
+        return config
+
+
 def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
     from ggn_bench.run import _git_commit, _package_versions
 
     old = ds.manifest()
     config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
-    if old.get("config") and old["config"] != config:
+    # read the old config through SynthConfig, so that a field added later at its default matches
+    if old.get("config") and _as_read(old["config"]) != config:
         raise GGNError(f"{ds.manifest_path}: this dataset was made with another synthesis config; "
                        "use a new --out folder (or delete it) to change settings")
     return {

@@ -32,7 +32,7 @@ import pandas as pd
 import torch
 import trimesh
 
-from ggn_bench.data.energy import Energy, EnergyWeights, HandGeometry, grasp_energy, palm_matrix
+from ggn_bench.data.energy import ContactSlots, Energy, EnergyWeights, HandGeometry, grasp_energy, palm_matrix
 from ggn_bench.data.format import GRASP_SCHEMA
 from ggn_bench.data.initialization import InitParams, initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
@@ -56,6 +56,7 @@ class SynthConfig:
     batch: int = 128
     max_rounds: int = 8
     n_contact: int = 4
+    contact_rule: str = "any"  # or "per_finger" (energy.ContactSlots)
     annealing: AnnealingParams = field(default_factory=lambda: AnnealingParams(steps=150))
     init: InitParams = field(default_factory=InitParams)
     # DexGraspNet's weights but w_pen 1000: at 100 too many candidates end > 5 mm deep
@@ -133,6 +134,7 @@ class PairSynthesizer:
 
         self.hand, self.obj, self.cfg = hand, obj, cfg
         self.geo = HandGeometry.build(hand)
+        self.slots = ContactSlots.build(self.geo, cfg.n_contact, cfg.contact_rule)
         self.sdf = SDFQuery(load_sdf(obj, cfg.sdf_resolution))
         self.hull = trimesh.util.concatenate(list(obj.convex_parts)).convex_hull
         self.evaluator = GraspEvaluator(hand, obj, cfg.protocol)
@@ -145,8 +147,8 @@ class PairSynthesizer:
     def optimise(self, n: int, rng: np.random.Generator, gen: torch.Generator):
         """Optimised states (n, 9 + J), their contacts and energies."""
         x0 = torch.as_tensor(initial_states(self.hand, self.hull, n, rng, self.cfg.init), dtype=torch.float32)
-        c0 = torch.randint(self.geo.num_candidates, (n, self.cfg.n_contact), generator=gen)
-        return anneal(self.energy_fn, x0, c0, self.geo.num_candidates, self.geo.lower, self.geo.upper,
+        c0 = self.slots.draw(n, gen)
+        return anneal(self.energy_fn, x0, c0, self.slots, self.geo.lower, self.geo.upper,
                       self.cfg.annealing, gen)
 
     def candidates(self, n: int, round_index: int, seed: int) -> Candidates:

@@ -7,7 +7,7 @@ import pytest
 import torch
 import trimesh
 
-from ggn_bench.data.energy import TERMS, HandGeometry, force_closure, grasp_energy
+from ggn_bench.data.energy import TERMS, ContactSlots, HandGeometry, force_closure, grasp_energy
 from ggn_bench.data.initialization import initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
 from ggn_bench.data.sdf import SDFQuery, compute_sdf
@@ -56,3 +56,43 @@ def test_energy_terms_decrease_over_optimisation():
     assert h[-10:, pen].mean() < 0.01, "penetration stays small"
     q = res.pose[:, 9:]
     assert bool(((q >= geo.lower - 1e-6) & (q <= geo.upper + 1e-6)).all()), "joints projected into limits"
+
+
+@pytest.mark.parametrize("name", ["barrett", "allegro", "shadow", "shadow_wo_f1"])
+def test_per_finger_contacts_put_one_index_on_every_finger(name):
+    geo = HandGeometry.build(load_hand(name))
+    fingers = set(geo.cand_finger.tolist()) - {-1}
+    slots = ContactSlots.build(geo, 4, "per_finger")
+    assert slots.n == max(4, len(fingers))
+    c = slots.draw(200, torch.Generator().manual_seed(0))
+    for row in geo.cand_finger[c]:
+        assert set(row.tolist()) == fingers
+
+
+def test_any_contacts_draw_the_same_stream_as_before():
+    """'any' must leave existing datasets reproducible: the same draws as torch.randint(C, (B, n))."""
+    geo = HandGeometry.build(load_hand("allegro"))
+    slots = ContactSlots.build(geo, 4, "any")
+    a = slots.draw(16, torch.Generator().manual_seed(5))
+    b = torch.randint(geo.num_candidates, (16, 4), generator=torch.Generator().manual_seed(5))
+    assert torch.equal(a, b)
+
+
+def test_unknown_contact_rule_is_a_clear_error():
+    geo = HandGeometry.build(load_hand("allegro"))
+    with pytest.raises(GGNError, match="unknown contact rule 'thumb'"):
+        ContactSlots.build(geo, 4, "thumb")
+
+
+def test_annealing_keeps_per_finger_contacts_on_their_fingers():
+    hand = load_hand("barrett")
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.12, sections=32)
+    sdf = SDFQuery(compute_sdf([cyl], resolution=32))
+    geo = HandGeometry.build(hand)
+    slots = ContactSlots.build(geo, 4, "per_finger")
+    gen = torch.Generator().manual_seed(0)
+    x0 = torch.as_tensor(initial_states(hand, cyl, 8, np.random.default_rng(0)), dtype=torch.float32)
+    res = anneal(lambda p, c: grasp_energy(hand, geo, sdf, p, c), x0, slots.draw(8, gen), slots, geo.lower,
+                 geo.upper, AnnealingParams(steps=20), gen)
+    for k, pool in enumerate(slots.pools):
+        assert bool(torch.isin(res.contacts[:, k], pool).all()), f"index {k} left its finger"

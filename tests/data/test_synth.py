@@ -73,6 +73,18 @@ def test_a_different_config_into_the_same_folder_is_refused(synth_set):
         run_synthesis(_job(out, config=dataclasses.replace(CFG, per_object=7)))
 
 
+def test_a_manifest_from_before_a_config_field_existed_still_resumes(synth_set):
+    """A field added later at its default (here ``contact_rule``) must not lock old sets."""
+    out, _ = synth_set
+    path = GraspDataset(out).manifest_path
+    manifest = json.loads(path.read_text())
+    del manifest["config"]["contact_rule"]
+    path.write_text(json.dumps(manifest))
+    assert run_synthesis(_job(out)).pairs_done_before == 1
+    with pytest.raises(GGNError, match="another synthesis config"):
+        run_synthesis(_job(out, config=dataclasses.replace(CFG, contact_rule="per_finger")))
+
+
 def test_same_seed_gives_identical_files(tmp_path):
     small = dataclasses.replace(CFG, per_object=2, batch=8, max_rounds=2)
     a = run_synthesis(_job(tmp_path / "a", config=small, seed=3))
