@@ -88,6 +88,8 @@ class Trainer:
         self.points = {n: torch.as_tensor(np.asarray(o.points), dtype=torch.float64) for n, o in data.objects.items()}
         torch.manual_seed(cfg.seed)
         self.model = GraspGraphNet(mc).to(self.device)
+        if cfg.init_from:
+            self._warm_start(Path(cfg.init_from))
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lr_lambda(cfg))
         self.step = 0
@@ -109,6 +111,13 @@ class Trainer:
         return save_checkpoint(self.checkpoint_path, self.model, hands=self._hands_meta(), data_hash=self.data.hash,
                                step=self.step, train_config=self.cfg.to_dict(), log_summary=log_summary,
                                training_state=state)
+
+    def _warm_start(self, path: Path) -> None:
+        """Start from another run's weights (more steps, more data), not from its optimiser."""
+        doc = read_checkpoint(path)
+        if doc["model_config"] != self.cfg.model.to_dict():
+            raise GGNError(f"{path}: --init-from needs a checkpoint of the same model config")
+        self.model.load_state_dict(doc["model"])
 
     def resume(self) -> bool:
         """Continue from ``last.pt`` when it exists; refuses a checkpoint of other data or config."""

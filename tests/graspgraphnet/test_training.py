@@ -67,6 +67,22 @@ def test_resume_refuses_other_data(tmp_path, tiny_set, hands):
         tr.data.hash = old
 
 
+def test_init_from_starts_with_that_checkpoints_weights(tmp_path, tiny_set, hands, tiny_checkpoint):
+    from ggn_bench.graspgraphnet.checkpoint import read_checkpoint
+
+    warm = Trainer(dataclasses.replace(tiny_config(tmp_path / "w", steps=2), init_from=str(tiny_checkpoint)),
+                   tiny_set, hands)
+    assert warm.step == 0 and warm.opt.state_dict()["state"] == {}  # fresh optimiser
+    for k, v in read_checkpoint(tiny_checkpoint)["model"].items():
+        assert torch.equal(warm.model.state_dict()[k], v), k
+    cold = Trainer(tiny_config(tmp_path / "c", steps=2), tiny_set, hands)
+    assert not all(torch.equal(a, b) for a, b in zip(cold.model.state_dict().values(),
+                                                     warm.model.state_dict().values()))
+    with pytest.raises(GGNError, match=r"init-from needs a checkpoint of the same model config"):
+        Trainer(dataclasses.replace(tiny_config(tmp_path / "x", steps=2, cross_attention=False),
+                                    init_from=str(tiny_checkpoint)), tiny_set, hands)
+
+
 def _rows(hand, obj, n, **extra):
     return pd.DataFrame({"hand": hand, "object": obj, "palm_pose": [[0.0, 0, 0.1, 1, 0, 0, 0]] * n,
                          "q": [[0.1] * 4] * n, **extra})
@@ -108,9 +124,12 @@ def test_start_cone_bounds_the_approach(cone_deg, min_angle_deg):
         assert abs(float(d[:, 2].mean())) < 0.05, "uniform: no bias towards the target's side"
 
 
-def test_cli_passes_the_start_cone(tmp_path):
+def test_cli_passes_the_start_cone_and_warm_start(tmp_path):
     from ggn_bench.graspgraphnet.cli import make_config
 
     cfg = make_config(["d"], "allegro", tmp_path, 10, 2, 4, 3e-4, 0, False, None, "cpu", 1, 5, False, False, False,
                       cone_deg=180.0)
     assert cfg.cone_deg == 180.0 and cfg.to_dict()["cone_deg"] == 180.0
+    warm = make_config(["d"], "allegro", tmp_path, 10, 2, 4, 3e-4, 0, False, None, "cpu", 1, 5, False, False, False,
+                       init_from=tmp_path / "m.pt")
+    assert warm.init_from == str(tmp_path / "m.pt") and cfg.init_from is None
