@@ -32,7 +32,14 @@ import pandas as pd
 import torch
 import trimesh
 
-from ggn_bench.data.energy import ContactSlots, Energy, EnergyWeights, HandGeometry, grasp_energy, palm_matrix
+from ggn_bench.data.energy import (
+    ContactSlots,
+    Energy,
+    EnergyWeights,
+    HandGeometry,
+    grasp_energy,
+    palm_matrix,
+)
 from ggn_bench.data.format import GRASP_SCHEMA
 from ggn_bench.data.initialization import InitParams, initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
