@@ -18,14 +18,14 @@ def make_config(data: list[str], hands: str, out: Path, steps: int, objects_per_
                 lr: float, seed: int, bf16: bool, max_minutes: float | None, device: str, threads: int,
                 checkpoint_every: int, no_cross_attention: bool, no_world_edges: bool,
                 direct_regression: bool, log_every: int = 10, cone_deg: float = 30.0,
-                init_from: Path | None = None) -> TrainConfig:
+                init_from: Path | None = None, val_objects: int = 0) -> TrainConfig:
     model = ModelConfig(cross_attention=not no_cross_attention, world_edges=not no_world_edges,
                         direct_regression=direct_regression)
     return TrainConfig(data=tuple(data), hands=tuple(h.strip() for h in hands.split(",") if h.strip()), out=str(out),
                        steps=steps, objects_per_batch=objects_per_batch, grasps_per_object=grasps_per_object, lr=lr,
                        seed=seed, bf16=bf16, max_minutes=max_minutes, device=device, threads=threads,
                        checkpoint_every=checkpoint_every, log_every=log_every, cone_deg=cone_deg,
-                       init_from=str(init_from) if init_from else None, model=model)
+                       init_from=str(init_from) if init_from else None, val_objects=val_objects, model=model)
 
 
 def train(cfg: TrainConfig, resume: bool, ship: Path | None = None) -> None:
@@ -71,6 +71,8 @@ def graspgraphnet_cmd(
     direct_regression: Annotated[bool, typer.Option("--direct-regression", help="Ablation: one-pass x1 - x0.")] = False,
     cone_deg: Annotated[float, typer.Option("--cone-deg", help=(
         "x0 approach within this angle of a target's (180: uniform on the sphere, as at inference)."))] = 30.0,
+    val_objects: Annotated[int, typer.Option("--val-objects", help=(
+        "Hold out this many objects: validation loss at every checkpoint, best model in OUT/best.pt."))] = 0,
     init_from: Annotated[Path | None, typer.Option("--init-from", help=(
         "Warm start from this checkpoint's weights (same model config; fresh optimiser and schedule)."))] = None,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
@@ -78,5 +80,5 @@ def graspgraphnet_cmd(
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
     cfg = make_config(data or ["data/train"], hands, out, steps, objects_per_batch, grasps_per_object, lr, seed, bf16,
                       max_minutes, device, threads, checkpoint_every, no_cross_attention, no_world_edges,
-                      direct_regression, log_every, cone_deg, init_from)
+                      direct_regression, log_every, cone_deg, init_from, val_objects)
     train(cfg, resume, ship)

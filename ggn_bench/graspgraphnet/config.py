@@ -81,6 +81,7 @@ class TrainConfig:
     max_minutes: float | None = None  # stop (and save) after this wall time; resume later
     device: str = "auto"  # auto: CUDA when available
     threads: int = 1
+    val_objects: int = 0  # objects held out (all their grasps): validation loss and best.pt
     init_from: str | None = None  # warm start: this checkpoint's weights, fresh optimiser and schedule
     model: ModelConfig = field(default_factory=ModelConfig)
 

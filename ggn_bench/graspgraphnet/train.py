@@ -77,9 +77,11 @@ class Trainer:
                              max_penetration_mm=cfg.max_penetration_mm)
             data = TrainingSet.from_frame(df, dofs={h: m.dof for h, m in self.hands.items()})
         self.data = data
-        self.train_hands = [h for h in cfg.hands if data.pairs.get(h)]
+        self.train_pairs, self.val_pairs = split_objects(data, cfg.val_objects, cfg.seed)
+        self.train_hands = [h for h in cfg.hands if self.train_pairs.get(h)]
         if not self.train_hands:
             raise GGNError(f"no usable training grasps for hands {', '.join(cfg.hands)} in {', '.join(cfg.data)}")
+        self.best_val, self._new_best = float("inf"), False
         mc = cfg.model
         self.graphs = {h: HandGraph.from_hand(self.hands[h], mc.translation_scale, self.device) for h in self.train_hands}
         self.graphs_cpu = (self.graphs if self.device.type == "cpu" else
@@ -149,7 +151,24 @@ class Trainer:
         rng = np.random.default_rng(step_seed(cfg.seed, step))
         gen = torch.Generator().manual_seed(step_seed(cfg.seed + 1, step))
         hand = self.train_hands[step % len(self.train_hands)]
-        pairs = self.data.pairs[hand]
+        return self._loss(hand, self.train_pairs[hand], rng, gen)
+
+    @torch.no_grad()
+    def validation_loss(self) -> dict[str, float]:
+        """Mean loss over the held-out objects: the same draws every time, so values compare."""
+        self.model.eval()
+        rows = []
+        for i, hand in enumerate(h for h in self.train_hands if self.val_pairs.get(h)):
+            rng = np.random.default_rng(step_seed(self.cfg.seed + 2, i))
+            gen = torch.Generator().manual_seed(step_seed(self.cfg.seed + 3, i))
+            losses, _ = self._loss(hand, self.val_pairs[hand], rng, gen)
+            rows.append({k: float(v) for k, v in losses.items()})
+        self.model.train()
+        return {f"val_{k}": float(np.mean([r[k] for r in rows])) for k in ("loss", "loss_palm", "loss_q")} if rows else {}
+
+    def _loss(self, hand: str, pairs: list, rng: np.random.Generator,
+              gen: torch.Generator) -> tuple[dict[str, torch.Tensor], int]:
+        cfg = self.cfg
         k = min(cfg.objects_per_batch, len(pairs))
         chosen = [pairs[i] for i in rng.choice(len(pairs), size=k, replace=False)]
         hg = self.graphs[hand]
@@ -188,6 +207,7 @@ class Trainer:
         (self.out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2, sort_keys=True))
         (self.out / "data.json").write_text(json.dumps(self.data.summary(), indent=2, sort_keys=True))
         log_path = self.out / "log.jsonl"
+        self.best_val = min((r["val_loss"] for r in read_log(log_path) if "val_loss" in r), default=float("inf"))
         t_start = time.perf_counter()
         window: list[dict[str, float]] = []
         t_window = time.perf_counter()
@@ -209,6 +229,7 @@ class Trainer:
                 window, t_window = [], time.perf_counter()
             out_of_time = cfg.max_minutes is not None and time.perf_counter() - t_start > 60 * cfg.max_minutes
             if self.step % cfg.checkpoint_every == 0 or self.step == end or out_of_time:
+                self.validate(log_path)
                 self.checkpoint(log_path)
             if out_of_time and self.step < end:
                 stopped = True
@@ -217,12 +238,37 @@ class Trainer:
             self.checkpoint(log_path)
         return TrainResult(self.out, self.step, last["loss"], rate, stopped)
 
+    def validate(self, log_path: Path) -> None:
+        """Log the held-out loss at this step; a new best is exported to ``best.pt`` after saving."""
+        val = self.validation_loss() if self.val_pairs else {}
+        if not val:
+            return
+        with open(log_path, "a") as fh:
+            fh.write(json.dumps({"step": self.step, **val}) + "\n")
+        self._new_best = val["val_loss"] < self.best_val
+        self.best_val = min(self.best_val, val["val_loss"])
+
     def checkpoint(self, log_path: Path) -> None:
         summary = summarize_log(log_path)
         self.save(summary)
         export_checkpoint(self.checkpoint_path, self.out / "model.pt")
+        if self._new_best:
+            export_checkpoint(self.checkpoint_path, self.out / "best.pt")
+            self._new_best = False
         (self.out / "log_summary.json").write_text(json.dumps(summary, indent=2))
         plot_log(log_path, self.out / "loss.png")
+
+
+def split_objects(data: TrainingSet, n_val: int, seed: int) -> tuple[dict[str, list], dict[str, list]]:
+    """Per hand, the pairs of training objects and of ``n_val`` held-out objects (the same
+    objects for every hand, drawn by ``seed``), so validation sees shapes training never did."""
+    names = sorted(data.objects)
+    if n_val < 0 or (n_val and n_val >= len(names)):
+        raise GGNError(f"--val-objects {n_val}: the data has {len(names)} objects; hold out fewer")
+    held = set(np.random.default_rng(seed).choice(names, size=n_val, replace=False).tolist()) if n_val else set()
+    train = {h: [p for p in pairs if p.object not in held] for h, pairs in data.pairs.items()}
+    val = {h: [p for p in pairs if p.object in held] for h, pairs in data.pairs.items()}
+    return train, {h: v for h, v in val.items() if v}
 
 
 def _numpy_state() -> list:
@@ -235,7 +281,9 @@ def read_log(path: Path) -> list[dict]:
         return []
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     # a resumed run may re-log steps after its last checkpoint: keep the latest record per step
-    by_step = {r["step"]: r for r in rows}
+    by_step: dict[int, dict] = {}
+    for r in rows:  # training and validation records of one step merge
+        by_step.setdefault(r["step"], {}).update(r)
     return [by_step[s] for s in sorted(by_step)]
 
 
@@ -243,12 +291,20 @@ def summarize_log(path: Path) -> dict:
     rows = read_log(path)
     if not rows:
         return {}
-    losses = [r["loss"] for r in rows]
-    k = max(1, len(rows) // 10)
-    return {"records": len(rows), "last_step": rows[-1]["step"], "first_loss": losses[0],
-            "first_10pct_mean": float(np.mean(losses[:k])), "last_10pct_mean": float(np.mean(losses[-k:])),
-            "min_loss": float(min(losses)), "last_loss_palm": rows[-1]["loss_palm"], "last_loss_q": rows[-1]["loss_q"],
-            "median_samples_per_s": float(np.median([r["samples_per_s"] for r in rows]))}
+    train = [r for r in rows if "loss" in r]
+    if not train:
+        return {}
+    losses = [r["loss"] for r in train]
+    k = max(1, len(train) // 10)
+    out = {"records": len(train), "last_step": train[-1]["step"], "first_loss": losses[0],
+           "first_10pct_mean": float(np.mean(losses[:k])), "last_10pct_mean": float(np.mean(losses[-k:])),
+           "min_loss": float(min(losses)), "last_loss_palm": train[-1]["loss_palm"], "last_loss_q": train[-1]["loss_q"],
+           "median_samples_per_s": float(np.median([r["samples_per_s"] for r in train]))}
+    val = [r for r in rows if "val_loss" in r]
+    if val:
+        best = min(val, key=lambda r: r["val_loss"])
+        out |= {"last_val_loss": val[-1]["val_loss"], "best_val_loss": best["val_loss"], "best_val_step": best["step"]}
+    return out
 
 
 def plot_log(path: Path, png: Path) -> None:
@@ -260,10 +316,12 @@ def plot_log(path: Path, png: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = [r["step"] for r in rows]
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    for key in ("loss", "loss_palm", "loss_q"):
-        ax.plot(steps, [r[key] for r in rows], label=key, lw=1)
+    for key in ("loss", "loss_palm", "loss_q", "val_loss", "val_loss_palm"):
+        have = [r for r in rows if key in r]
+        if have:
+            ax.plot([r["step"] for r in have], [r[key] for r in have], label=key, lw=1,
+                    ls="--" if key.startswith("val") else "-", marker="o" if key.startswith("val") else None, ms=3)
     ax.set_yscale("log")
     ax.set_xlabel("step")
     ax.set_ylabel("flow-matching MSE")

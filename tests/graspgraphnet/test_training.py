@@ -83,6 +83,34 @@ def test_init_from_starts_with_that_checkpoints_weights(tmp_path, tiny_set, hand
                                     init_from=str(tiny_checkpoint)), tiny_set, hands)
 
 
+def test_held_out_objects_give_a_validation_loss_and_best_model(tmp_path, tiny_set, hands):
+    from ggn_bench.graspgraphnet.train import split_objects
+
+    train, val = split_objects(tiny_set, 1, seed=0)
+    for hand in hands:
+        assert len(train[hand]) == 1 and len(val[hand]) == 1
+        assert train[hand][0].object != val[hand][0].object
+    cfg = dataclasses.replace(tiny_config(tmp_path, steps=20, hands=("barrett",)), val_objects=1, checkpoint_every=5)
+    tr = Trainer(cfg, tiny_set, hands)
+    assert tr.validation_loss() == tr.validation_loss(), "validation draws are fixed"
+    tr.run()
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    val_steps = [r["step"] for r in log if "val_loss" in r]
+    assert val_steps == [5, 10, 15, 20]
+    summary = json.loads((tmp_path / "log_summary.json").read_text())
+    assert summary["best_val_step"] in val_steps and summary["records"] == 10
+    assert (tmp_path / "best.pt").is_file()
+    with pytest.raises(GGNError, match="the data has 2 objects"):
+        split_objects(tiny_set, 2, seed=0)
+
+
+def test_no_held_out_objects_changes_nothing(tmp_path, tiny_set, hands):
+    a = Trainer(tiny_config(tmp_path / "a", steps=3), tiny_set, hands)
+    a.run()
+    assert a.val_pairs == {} and not (tmp_path / "a" / "best.pt").exists()
+    assert not any("val_loss" in line for line in (tmp_path / "a" / "log.jsonl").read_text().splitlines())
+
+
 def _rows(hand, obj, n, **extra):
     return pd.DataFrame({"hand": hand, "object": obj, "palm_pose": [[0.0, 0, 0.1, 1, 0, 0, 0]] * n,
                          "q": [[0.1] * 4] * n, **extra})
