@@ -1,0 +1,49 @@
+#!/usr/bin/env python
+"""Flow-matching loss of GraspGraphNet checkpoints on a grasp set, with the same draws for each.
+
+Use it to compare checkpoints on grasps they were not trained on (overfitting shows as a
+training loss that falls while this one rises):
+
+    python scripts/graspgraphnet_heldout_loss.py --data data/train-shadow-s1 --hands shadow \
+        runs/ggn-main/model.pt runs/ggn-main-ft/model.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from ggn_bench.graspgraphnet.checkpoint import read_checkpoint
+from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
+from ggn_bench.graspgraphnet.train import Trainer
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoints", nargs="+")
+    ap.add_argument("--data", action="append", required=True, help="grasp dataset or results run (repeatable)")
+    ap.add_argument("--hands", default="barrett,allegro,shadow")
+    ap.add_argument("--batches", type=int, default=12)
+    ap.add_argument("--seed", type=int, default=7)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    trainer = None
+    print(f"{'checkpoint':40s} {'loss':>8s} {'palm':>8s} {'q':>8s}")
+    for path in args.checkpoints:
+        doc = read_checkpoint(path)
+        cfg = TrainConfig(data=tuple(args.data), hands=tuple(args.hands.split(",")), out="/tmp/ggn-heldout",
+                          seed=args.seed, model=ModelConfig.from_dict(doc["model_config"]))
+        if trainer is None:  # the data and hands are loaded once; only the weights change
+            trainer = Trainer(cfg)
+        trainer.model.load_state_dict(doc["model"])
+        trainer.model.eval()
+        with torch.no_grad():
+            rows = [trainer.batch_loss(s)[0] for s in range(args.batches)]
+        mean = {k: np.mean([float(r[k]) for r in rows]) for k in ("loss", "loss_palm", "loss_q")}
+        print(f"{path:40s} {mean['loss']:8.4f} {mean['loss_palm']:8.4f} {mean['loss_q']:8.4f}")
+
+
+if __name__ == "__main__":
+    main()
