@@ -108,7 +108,7 @@ class HandGeometry:
         )
 
 
-CONTACT_SLOTS = ("any", "per_finger")
+CONTACT_RULES = ("any", "per_finger")
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,7 @@ class ContactSlots:
             n = max(n_contact, len(fingers))
             pools = [torch.nonzero(geo.cand_finger == fingers[i % len(fingers)]).flatten() for i in range(n)]
             return cls(tuple(pools), C)
-        raise GGNError(f"unknown contact rule '{rule}'; choose one of {', '.join(CONTACT_SLOTS)}")
+        raise GGNError(f"unknown contact rule '{rule}'; choose one of {', '.join(CONTACT_RULES)}")
 
     @property
     def n(self) -> int:

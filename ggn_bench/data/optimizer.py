@@ -59,17 +59,15 @@ def _record(e: Energy) -> list[float]:
     return [float(e.total.mean())] + [float(e.terms[k].mean()) for k in TERMS]
 
 
-def anneal(fn: EnergyFn, pose: torch.Tensor, contacts: torch.Tensor, slots: ContactSlots | int,
+def anneal(fn: EnergyFn, pose: torch.Tensor, contacts: torch.Tensor, slots: ContactSlots,
            lower: torch.Tensor, upper: torch.Tensor, params: AnnealingParams = AnnealingParams(),
            generator: torch.Generator | None = None) -> AnnealResult:
     """Minimise ``fn`` over states ``pose`` (B, 9 + J) and contact indices (B, n).
 
-    ``slots`` says which candidates each index may be re-drawn from (an int C: any of C).
+    ``slots`` says which candidates each index may be re-drawn from.
     ``lower``/``upper`` bound the joint columns (9:). Deterministic for a seeded ``generator``."""
     g = generator or torch.Generator().manual_seed(0)
     B, n = contacts.shape
-    if isinstance(slots, int):
-        slots = ContactSlots(tuple(torch.arange(slots) for _ in range(n)), slots)
     if slots.n != n:
         raise ValueError(f"contacts have {n} columns but the slots define {slots.n}")
     pose = pose.detach().clone()

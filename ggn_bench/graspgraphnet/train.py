@@ -81,7 +81,7 @@ class Trainer:
         self.train_hands = [h for h in cfg.hands if self.train_pairs.get(h)]
         if not self.train_hands:
             raise GGNError(f"no usable training grasps for hands {', '.join(cfg.hands)} in {', '.join(cfg.data)}")
-        self.best_val, self._new_best = float("inf"), False
+        self.best_val = float("inf")
         mc = cfg.model
         self.graphs = {h: HandGraph.from_hand(self.hands[h], mc.translation_scale, self.device) for h in self.train_hands}
         self.graphs_cpu = (self.graphs if self.device.type == "cpu" else
@@ -229,8 +229,7 @@ class Trainer:
                 window, t_window = [], time.perf_counter()
             out_of_time = cfg.max_minutes is not None and time.perf_counter() - t_start > 60 * cfg.max_minutes
             if self.step % cfg.checkpoint_every == 0 or self.step == end or out_of_time:
-                self.validate(log_path)
-                self.checkpoint(log_path)
+                self.checkpoint(log_path, new_best=self.validate(log_path))
             if out_of_time and self.step < end:
                 stopped = True
                 break
@@ -238,23 +237,22 @@ class Trainer:
             self.checkpoint(log_path)
         return TrainResult(self.out, self.step, last["loss"], rate, stopped)
 
-    def validate(self, log_path: Path) -> None:
-        """Log the held-out loss at this step; a new best is exported to ``best.pt`` after saving."""
+    def validate(self, log_path: Path) -> bool:
+        """Log the held-out loss at this step; True when it is the best so far."""
         val = self.validation_loss() if self.val_pairs else {}
         if not val:
-            return
+            return False
         with open(log_path, "a") as fh:
             fh.write(json.dumps({"step": self.step, **val}) + "\n")
-        self._new_best = val["val_loss"] < self.best_val
-        self.best_val = min(self.best_val, val["val_loss"])
+        best, self.best_val = val["val_loss"] < self.best_val, min(self.best_val, val["val_loss"])
+        return best
 
-    def checkpoint(self, log_path: Path) -> None:
+    def checkpoint(self, log_path: Path, new_best: bool = False) -> None:
         summary = summarize_log(log_path)
         self.save(summary)
         export_checkpoint(self.checkpoint_path, self.out / "model.pt")
-        if self._new_best:
+        if new_best:
             export_checkpoint(self.checkpoint_path, self.out / "best.pt")
-            self._new_best = False
         (self.out / "log_summary.json").write_text(json.dumps(summary, indent=2))
         plot_log(log_path, self.out / "loss.png")
 

@@ -46,8 +46,9 @@ def test_energy_terms_decrease_over_optimisation():
     rng = np.random.default_rng(0)
     x0 = torch.as_tensor(initial_states(hand, cyl, 16, rng), dtype=torch.float32)
     gen = torch.Generator().manual_seed(0)
-    c0 = torch.randint(geo.num_candidates, (16, 4), generator=gen)
-    res = anneal(lambda p, c: grasp_energy(hand, geo, sdf, p, c), x0, c0, geo.num_candidates, geo.lower,
+    slots = ContactSlots.build(geo, 4)
+    c0 = slots.draw(16, gen)
+    res = anneal(lambda p, c: grasp_energy(hand, geo, sdf, p, c), x0, c0, slots, geo.lower,
                  geo.upper, AnnealingParams(steps=60), gen)
     h = res.history  # columns: total, then TERMS
     dis, pen = 1 + TERMS.index("dis"), 1 + TERMS.index("pen")
