@@ -6,6 +6,13 @@ training loss that falls while this one rises):
 
     python scripts/graspgraphnet_heldout_loss.py --data data/train-shadow-s1 --hands shadow \
         runs/ggn-main/model.pt runs/ggn-main-ft/model.pt
+
+or on the objects a run held out (`--val-objects`, with that run's data and seed), per flow
+time (where along the path a model is worse; direct regression is only meaningful at t = 0):
+
+    python scripts/graspgraphnet_heldout_loss.py --data data/train --data data/train-s1 \
+        --data data/train-shadow-s1 --val-objects 8 --t 0,0.333,0.667 \
+        runs/ggn-v2/best.pt runs/ggn-v2-direct/best.pt
 """
 
 from __future__ import annotations
@@ -26,23 +33,33 @@ def main() -> None:
     ap.add_argument("--data", action="append", required=True, help="grasp dataset or results run (repeatable)")
     ap.add_argument("--hands", default="barrett,allegro,shadow")
     ap.add_argument("--batches", type=int, default=12)
-    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=7, help="draws (with --val-objects: the training run's seed)")
+    ap.add_argument("--val-objects", type=int, default=0,
+                    help="score the objects a run with this --val-objects (and --seed) held out")
+    ap.add_argument("--t", default="", help="comma-separated flow times (default: t ~ U(0, 1))")
     args = ap.parse_args()
+    times = [float(t) for t in args.t.split(",")] if args.t else [None]
     torch.set_num_threads(1)
     trainer = None
-    print(f"{'checkpoint':40s} {'loss':>8s} {'palm':>8s} {'q':>8s}")
+    print(f"{'checkpoint':40s} {'t':>6s} {'loss':>8s} {'palm':>8s} {'q':>8s}")
     for path in args.checkpoints:
         doc = read_checkpoint(path)
         cfg = TrainConfig(data=tuple(args.data), hands=tuple(args.hands.split(",")), out="/tmp/ggn-heldout",
-                          seed=args.seed, model=ModelConfig.from_dict(doc["model_config"]))
+                          seed=args.seed, val_objects=args.val_objects,
+                          model=ModelConfig.from_dict(doc["model_config"]))
         if trainer is None:  # the data and hands are loaded once; only the weights change
             trainer = Trainer(cfg)
         trainer.model.load_state_dict(doc["model"])
         trainer.model.eval()
-        with torch.no_grad():
-            rows = [trainer.batch_loss(s)[0] for s in range(args.batches)]
-        mean = {k: np.mean([float(r[k]) for r in rows]) for k in ("loss", "loss_palm", "loss_q")}
-        print(f"{path:40s} {mean['loss']:8.4f} {mean['loss_palm']:8.4f} {mean['loss_q']:8.4f}")
+        for t in times:
+            if args.val_objects:
+                mean = {k[4:]: v for k, v in trainer.validation_loss(t).items()}
+            else:
+                with torch.no_grad():
+                    rows = [trainer.batch_loss(s, t)[0] for s in range(args.batches)]
+                mean = {k: np.mean([float(r[k]) for r in rows]) for k in ("loss", "loss_palm", "loss_q")}
+            label = "U(0,1)" if t is None else f"{t:.3f}"
+            print(f"{path:40s} {label:>6s} {mean['loss']:8.4f} {mean['loss_palm']:8.4f} {mean['loss_q']:8.4f}")
 
 
 if __name__ == "__main__":

@@ -95,12 +95,18 @@ def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[t
 
 
 def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
-                       pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0) -> dict[str, torch.Tensor]:
+                       pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
+                       fixed_t: float | None = None) -> dict[str, torch.Tensor]:
     """MSE(v_palm) + lambda_q MSE(v_q) at x_t = (1 - t) x0 + t x1, t ~ U(0, 1); the
-    direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
+    direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0).
+
+    ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
+    is worse)."""
     x0, x1 = pairs.x0, pairs.x1
     B = x0.shape[0]
-    if model.cfg.direct_regression:
+    if fixed_t is not None:
+        t = x0.new_full((B,), float(fixed_t))
+    elif model.cfg.direct_regression:
         t = x0.new_zeros(B)
     else:
         t = torch.rand(B, generator=gen).to(x0.device)

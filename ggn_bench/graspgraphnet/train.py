@@ -146,28 +146,30 @@ class Trainer:
         return True
 
     # ---- one step ---------------------------------------------------------------------------------------
-    def batch_loss(self, step: int) -> tuple[dict[str, torch.Tensor], int]:
+    def batch_loss(self, step: int, fixed_t: float | None = None) -> tuple[dict[str, torch.Tensor], int]:
         cfg = self.cfg
         rng = np.random.default_rng(step_seed(cfg.seed, step))
         gen = torch.Generator().manual_seed(step_seed(cfg.seed + 1, step))
         hand = self.train_hands[step % len(self.train_hands)]
-        return self._loss(hand, self.train_pairs[hand], rng, gen)
+        return self._loss(hand, self.train_pairs[hand], rng, gen, fixed_t)
 
     @torch.no_grad()
-    def validation_loss(self) -> dict[str, float]:
-        """Mean loss over the held-out objects: the same draws every time, so values compare."""
+    def validation_loss(self, fixed_t: float | None = None) -> dict[str, float]:
+        """Mean loss over the held-out objects: the same draws every time, so values compare.
+
+        ``fixed_t``: at that flow time instead of t ~ U(0, 1)."""
         self.model.eval()
         rows = []
         for i, hand in enumerate(h for h in self.train_hands if self.val_pairs.get(h)):
             rng = np.random.default_rng(step_seed(self.cfg.seed + 2, i))
             gen = torch.Generator().manual_seed(step_seed(self.cfg.seed + 3, i))
-            losses, _ = self._loss(hand, self.val_pairs[hand], rng, gen)
+            losses, _ = self._loss(hand, self.val_pairs[hand], rng, gen, fixed_t)
             rows.append({k: float(v) for k, v in losses.items()})
         self.model.train()
         return {f"val_{k}": float(np.mean([r[k] for r in rows])) for k in ("loss", "loss_palm", "loss_q")} if rows else {}
 
     def _loss(self, hand: str, pairs: list, rng: np.random.Generator,
-              gen: torch.Generator) -> tuple[dict[str, torch.Tensor], int]:
+              gen: torch.Generator, fixed_t: float | None = None) -> tuple[dict[str, torch.Tensor], int]:
         cfg = self.cfg
         k = min(cfg.objects_per_batch, len(pairs))
         chosen = [pairs[i] for i in rng.choice(len(pairs), size=k, replace=False)]
@@ -180,7 +182,7 @@ class Trainer:
         with torch.autocast(device_type=self.device.type, dtype=torch.bfloat16, enabled=cfg.bf16):
             octx = self.model.encode_objects(ob)
             hctx = self.model.hand_context(hg)
-            losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q)
+            losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t)
         return losses, fp.x0.shape[0]
 
     def train_step(self) -> dict[str, float]:
@@ -334,14 +336,17 @@ SHIP_LIMIT_BYTES = 20 * 1024 * 1024
 
 
 def ship_checkpoint(run_dir: Path, dest_dir: Path) -> Path:
-    """Copy a run's exported model with its config, data summary and log summary into
-    ``dest_dir`` (the package's ``checkpoints/`` folder, loaded by default)."""
+    """Copy a run's model with its config, data summary and log summary into ``dest_dir`` (the
+    package's ``checkpoints/`` folder, loaded by default).
+
+    The model is ``best.pt`` when the run held out objects (the step they chose), else the
+    last exported ``model.pt``."""
     import shutil
 
     run_dir, dest_dir = Path(run_dir), Path(dest_dir)
-    model = run_dir / "model.pt"
-    if not model.is_file():
-        raise GGNError(f"{run_dir}: no model.pt (train first; it is written at every checkpoint)")
+    model = next((p for p in (run_dir / "best.pt", run_dir / "model.pt") if p.is_file()), None)
+    if model is None:
+        raise GGNError(f"{run_dir}: no best.pt or model.pt (train first; they are written at every checkpoint)")
     if model.stat().st_size > SHIP_LIMIT_BYTES:
         raise GGNError(f"{model}: {model.stat().st_size / 2**20:.1f} MiB is over the 20 MiB shipping limit")
     dest_dir.mkdir(parents=True, exist_ok=True)

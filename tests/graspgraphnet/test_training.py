@@ -104,6 +104,34 @@ def test_held_out_objects_give_a_validation_loss_and_best_model(tmp_path, tiny_s
         split_objects(tiny_set, 2, seed=0)
 
 
+def test_shipping_takes_the_held_out_best_model(tmp_path, tiny_set, hands):
+    from ggn_bench.graspgraphnet.train import ship_checkpoint
+
+    plain = Trainer(tiny_config(tmp_path / "plain", steps=2), tiny_set, hands)
+    plain.run()
+    shipped = ship_checkpoint(tmp_path / "plain", tmp_path / "ship-plain")
+    assert shipped.read_bytes() == (tmp_path / "plain" / "model.pt").read_bytes()
+    cfg = dataclasses.replace(tiny_config(tmp_path / "val", steps=6, hands=("barrett",)), val_objects=1,
+                              checkpoint_every=2)
+    Trainer(cfg, tiny_set, hands).run()
+    shipped = ship_checkpoint(tmp_path / "val", tmp_path / "ship-val")
+    assert shipped.read_bytes() == (tmp_path / "val" / "best.pt").read_bytes()
+    assert json.loads((tmp_path / "ship-val" / "log_summary.json").read_text())["best_val_step"] in (2, 4, 6)
+    with pytest.raises(GGNError, match="no best.pt or model.pt"):
+        ship_checkpoint(tmp_path / "nothing", tmp_path / "ship-none")
+
+
+def test_loss_at_a_fixed_flow_time(tmp_path, tiny_set, hands):
+    """Direct regression trains at t = 0, so its loss at t = 0 is its loss; a flow's varies with t."""
+    cfg = dataclasses.replace(tiny_config(tmp_path / "d", steps=1, hands=("barrett",)), val_objects=1)
+    direct = Trainer(dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, direct_regression=True)),
+                     tiny_set, hands)
+    assert direct.validation_loss(fixed_t=0.0) == direct.validation_loss()
+    flow = Trainer(dataclasses.replace(cfg, out=str(tmp_path / "f")), tiny_set, hands)
+    at = [flow.validation_loss(fixed_t=t)["val_loss"] for t in (0.0, 0.5, 0.9)]
+    assert len(set(at)) == 3 and all(np.isfinite(at))
+
+
 def test_no_held_out_objects_changes_nothing(tmp_path, tiny_set, hands):
     a = Trainer(tiny_config(tmp_path / "a", steps=3), tiny_set, hands)
     a.run()
