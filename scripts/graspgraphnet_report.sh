@@ -9,7 +9,7 @@
 #
 #   GRASPS=100 WORKERS=2 scripts/graspgraphnet_report.sh     # the paper's grid (many CPU-hours)
 #   GRASPS=10 scripts/graspgraphnet_report.sh                # what results/ holds
-#   DIRECT_CHECKPOINT=runs/ggn-direct/model.pt NO_XATTN_CHECKPOINT=runs/ggn-noxattn/model.pt ...
+#   DIRECT_CHECKPOINT=runs/ggn-v2-direct/best.pt NO_XATTN_CHECKPOINT=runs/ggn-v2-noxattn/best.pt ...
 #
 # bench40 needs the reference objects: GGN_GSO_DIR / GGN_CMAP_DIR (or GGN_SHARED_DATA).
 # Every run resumes: rerun the script after an interruption and finished chunks are kept.
