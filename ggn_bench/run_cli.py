@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -22,6 +23,36 @@ from ggn_bench.run import RunConfig, run_benchmark
 from ggn_bench.sim.protocol import Protocol
 
 console = Console(stderr=True, highlight=False)
+
+LOG_EVERY_S = 60.0  # plain progress lines when stderr is a file (nohup, CI logs)
+
+
+class ProgressLines:
+    """Throttled one-line progress reports for a non-terminal stderr, where a live bar never redraws.
+
+    The first chunk is always reported, then at most one line per ``every_s`` seconds.
+    """
+
+    def __init__(self, every_s: float = LOG_EVERY_S) -> None:
+        self.every_s = every_s
+        self._last = float("-inf")
+
+    def __call__(self, done: int, total: int, trials: int, successes: int, elapsed_s: float) -> str | None:
+        now = time.monotonic()
+        if now - self._last < self.every_s and done < total:
+            return None
+        self._last = now
+        rate = trials / max(elapsed_s, 1e-9)
+        eta = (elapsed_s / done) * (total - done) if done else float("nan")
+        return (f"progress: {done}/{total} pairs, {trials} trials, {rate:.1f} trials/s, "
+                f"success {100.0 * successes / max(trials, 1):.1f}%, "
+                f"elapsed {_minutes(elapsed_s)}, remaining {_minutes(eta)}")
+
+
+def _minutes(seconds: float) -> str:
+    if seconds != seconds:  # NaN
+        return "?"
+    return f"{int(seconds // 3600)}h{int(seconds % 3600 // 60):02d}m" if seconds >= 3600 else f"{seconds / 60:.1f}m"
 
 
 def parse_options(items: list[str]) -> dict:
@@ -62,7 +93,8 @@ def run_command(
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("trials"), TextColumn("{task.fields[rate]:.1f}/s"),
                TextColumn("success {task.fields[success]}"), TimeElapsedColumn(), TimeRemainingColumn())
-    state = {"trials": 0, "succ": 0}
+    state = {"trials": 0, "succ": 0, "pairs": 0, "todo": 0}
+    lines = None if console.is_terminal else ProgressLines()
     with Progress(*columns, console=console, transient=False) as bar:
         task = bar.add_task(method, total=None, rate=0.0, success="-")
 
@@ -71,10 +103,15 @@ def run_command(
                 done = ev["pairs"] - ev["todo"]
                 console.print(f"run {ev['run_dir']}: {ev['pairs']} (hand, object) pairs, {done} already done")
                 bar.update(task, total=ev["todo"] * ev["grasps"])
+                state["todo"] = ev["todo"]
             elif ev["event"] == "chunk":
                 state["trials"] += ev["trials"]
                 state["succ"] += ev["successes"]
+                state["pairs"] += 1
                 elapsed = bar.tasks[0].elapsed or 1e-9
+                line = lines and lines(state["pairs"], state["todo"], state["trials"], state["succ"], elapsed)
+                if line:
+                    console.print(line)
                 bar.update(task, advance=ev["trials"], rate=state["trials"] / elapsed,
                            success=f"{100.0 * state['succ'] / state['trials']:.1f}%",
                            description=f"{method} {ev['hand']} {ev['object']}")

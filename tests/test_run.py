@@ -13,6 +13,7 @@ import pytest
 import trimesh
 
 from ggn_bench.run import RunConfig, run_benchmark
+from ggn_bench.run_cli import ProgressLines
 from ggn_bench.store import find_runs, read_chunks
 
 VOLATILE = ["seconds_per_grasp", "sim_seconds"]  # wall-clock measurements
@@ -68,12 +69,22 @@ def test_sigkill_mid_run_then_rerun_matches_uninterrupted(tmp_path, meshes):
     proc.wait()
     written = list(killed_out.glob("*/chunks/*/*.parquet"))
     assert 1 <= len(written) < 3, "expected the kill to land mid-run"
-    subprocess.run([*cmd, "--out", str(killed_out)], env=env, check=True, capture_output=True)
+    rerun = subprocess.run([*cmd, "--out", str(killed_out)], env=env, check=True, capture_output=True, text=True)
+    assert "progress: 1/" in rerun.stderr, "a log file (stderr not a terminal) gets plain progress lines"
     subprocess.run([*cmd, "--out", str(tmp_path / "clean")], env=env, check=True, capture_output=True)
     resumed = comparable(read_chunks(find_runs([killed_out])[0]))
     clean = comparable(read_chunks(find_runs([tmp_path / "clean"])[0]))
     pd.testing.assert_frame_equal(resumed, clean)
     assert len(resumed) == 9
+
+
+def test_progress_lines_are_throttled_but_report_the_first_and_last_chunk():
+    lines = ProgressLines(every_s=3600.0)
+    first = lines(1, 4, 100, 25, 20.0)
+    assert first is not None and "1/4 pairs" in first and "5.0 trials/s" in first and "success 25.0%" in first
+    assert "remaining 1.0m" in first
+    assert lines(2, 4, 200, 50, 40.0) is None
+    assert "4/4 pairs" in lines(4, 4, 400, 100, 80.0)
 
 
 @pytest.mark.parametrize("method,needle,count", [
