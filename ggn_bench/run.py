@@ -15,9 +15,12 @@ import os
 import platform
 import signal
 import subprocess
+import threading
 import time
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -113,8 +116,16 @@ class GenerationTimeout(Exception):
 
 @contextlib.contextmanager
 def time_limit(seconds: float) -> Iterator[None]:
-    """Raise GenerationTimeout in the main thread after ``seconds`` (SIGALRM; Unix)."""
+    """Raise GenerationTimeout in the main thread after ``seconds`` (SIGALRM; Unix).
+
+    Signals reach only the main thread: called from another thread (a notebook's worker, a GUI)
+    the limit is not enforced, with a warning, rather than failing every generation."""
     if seconds <= 0 or not hasattr(signal, "setitimer"):
+        yield
+        return
+    if threading.current_thread() is not threading.main_thread():
+        warnings.warn("the generator time limit is enforced only when the benchmark runs in the main thread",
+                      RuntimeWarning, stacklevel=3)
         yield
         return
 
@@ -239,11 +250,21 @@ def run_benchmark(cfg: RunConfig, progress: Any = None) -> RunSummary:
     in_flight: list[tuple[Any, ...]] = []
     warmed: set[str] = set()
 
+    def worker_died(what: str) -> GGNError:
+        return GGNError(
+            f"a simulation worker died while testing {what} (killed by the operating system, most often "
+            f"for lack of memory: see `dmesg`); the {summary.pairs_done_before + summary.pairs_written} "
+            f"pairs already in {run.path} are kept: rerun the same command to resume")
+
     def finish(entry) -> None:
         hand, obj, batch, spg, reasons, futures = entry
         sims: dict[int, dict] = {}
         for idx, fut in futures:
-            for i, r in zip(idx, fut.result()):
+            try:
+                results = fut.result()
+            except BrokenProcessPool:
+                raise worker_died(f"hand '{hand.name}' on object '{obj.name}'") from None
+            for i, r in zip(idx, results):
                 sims[i] = r
         rows = _rows(run, cfg, hand, obj, batch, spg, reasons, sims)
         run.write_chunk(hand.name, obj.name, rows)
@@ -272,9 +293,12 @@ def run_benchmark(cfg: RunConfig, progress: Any = None) -> RunSummary:
                 per = max(1, -(-len(ok) // max(cfg.workers, 1)))
                 for k in range(0, len(ok), per):
                     idx = ok[k:k + per]
-                    futures.append((idx, executor.submit(
-                        simulate_job, hand_name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
-                        cfg.object_preset, cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx])))
+                    try:
+                        futures.append((idx, executor.submit(
+                            simulate_job, hand_name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
+                            cfg.object_preset, cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx])))
+                    except BrokenProcessPool:
+                        raise worker_died(f"hand '{hand_name}' on object '{obj_name}'") from None
             in_flight.append((hand, obj, batch, spg, reasons, futures))
             # keep at most one pair queued behind the one being simulated
             while len(in_flight) > 1 or (in_flight and all(f.done() for _, f in in_flight[0][5])):

@@ -106,3 +106,38 @@ def test_hanging_generator_hits_the_time_limit(tmp_path, meshes):
     assert time.time() - t0 < 20
     df = read_chunks(s.run_dir)
     assert df["failure"].str.contains("time limit of 1 s").all()
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="finds the worker processes through Linux /proc")
+def test_a_killed_simulation_worker_is_a_clear_error_and_keeps_finished_pairs(tmp_path, meshes):
+    import threading
+    from pathlib import Path
+
+    from ggn_bench.errors import GGNError
+
+    cfg = RunConfig(method="heuristic", hands=("allegro",), objects=tuple(meshes), grasps=40, workers=2, out=tmp_path)
+    outcome: dict = {}
+
+    def target() -> None:
+        try:
+            outcome["summary"] = run_benchmark(cfg)
+        except BaseException as exc:  # noqa: BLE001 - inspected below
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=target)
+    thread.start()
+    deadline = time.time() + 240
+    while time.time() < deadline and not list(tmp_path.glob("*/chunks/*/*.parquet")):
+        time.sleep(0.05)  # the first pair is written; the second is being simulated
+    tasks = Path(f"/proc/{os.getpid()}/task")
+    children = [int(pid) for t in tasks.iterdir() for pid in (t / "children").read_text().split()]
+    workers = [pid for pid in children if "resource_tracker" not in Path(f"/proc/{pid}/cmdline").read_text()]
+    assert workers, "expected live simulation workers"
+    os.kill(workers[0], signal.SIGKILL)
+    thread.join(240)
+    error = outcome.get("error")
+    assert isinstance(error, GGNError), f"expected a GGNError, got {outcome}"
+    assert "simulation worker died" in str(error) and "rerun the same command to resume" in str(error)
+    assert "allegro" in str(error)
+    kept = read_chunks(find_runs([tmp_path])[0])
+    assert len(kept) >= 40 and len(kept) % 40 == 0  # whole pairs only

@@ -109,3 +109,21 @@ def test_squeeze_closes_towards_object():
     tips = lambda qq: hand.fingertips(torch.as_tensor(qq), torch.as_tensor(root))[0].norm(dim=-1)  # noqa: E731
     # flexing fingers bring fingertips closer to the object origin than opening them
     assert (tips(inner)[:3] < tips(outer)[:3]).all()
+
+
+def test_penetration_depth_matches_the_direct_half_space_test_in_chunks(monkeypatch):
+    """Bounding-box culling and chunking change memory, never the depths."""
+    import ggn_bench.sim.penetration as pen
+
+    parts = [trimesh.creation.box((0.1, 0.06, 0.04)),
+             trimesh.creation.icosphere(subdivisions=2, radius=0.03).apply_translation((0.05, 0.0, 0.0))]
+    planes = part_planes(parts)
+    pts = np.random.default_rng(0).uniform(-0.09, 0.09, size=(5000, 3))
+    direct = np.zeros(len(pts))
+    for p in planes:
+        direct = np.maximum(direct, (p.offsets[None] - pts @ p.normals.T).min(axis=1).clip(min=0.0))
+    monkeypatch.setattr(pen, "CHUNK_POINTS", 97)
+    got = penetration_depth(pts.reshape(50, 100, 3), planes)
+    assert got.shape == (50, 100)
+    np.testing.assert_array_equal(got.reshape(-1), direct)
+    assert (direct > 0).sum() > 200  # the test points do reach inside both parts

@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import atomic_write
 from ggn_bench.paths import cache_dir
-from ggn_bench.sim.penetration import part_planes
+from ggn_bench.sim.penetration import HalfSpaces, chunks, part_planes
 
 SDF_VERSION = 1
 DEFAULT_RESOLUTION = 64
@@ -98,18 +98,17 @@ class SDFQuery:
         return dist.view(shape), normal.view(*shape, 3)
 
 
-def _inside(points: np.ndarray, parts: list[trimesh.Trimesh], planes, skip: np.ndarray | None = None,
+def _inside(points: np.ndarray, planes: list[HalfSpaces], skip: np.ndarray | None = None,
             chunk: int = 8192) -> np.ndarray:
     """Whether each point lies inside any part (``skip[i]``: a part index to ignore for point i)."""
     inside = np.zeros(len(points), dtype=bool)
-    for k, (part, (n, d)) in enumerate(zip(parts, planes)):
-        lo, hi = part.bounds
-        cand = np.flatnonzero(~inside & np.all((points >= lo - 1e-9) & (points <= hi + 1e-9), axis=1))
+    for k, part in enumerate(planes):
+        cand = part.candidates(points)
+        cand = cand[~inside[cand]]
         if skip is not None:
             cand = cand[skip[cand] != k]
-        for c in np.array_split(cand, max(1, -(-len(cand) // chunk))):
-            if len(c):
-                inside[c] = (points[c] @ n.T <= d[None, :] + 1e-9).all(axis=1)
+        for c in chunks(cand, chunk):
+            inside[c] = (part.slack(points[c]) >= -1e-9).all(axis=1)
     return inside
 
 
@@ -157,7 +156,7 @@ def compute_sdf(parts: list[trimesh.Trimesh], resolution: int = DEFAULT_RESOLUTI
     pts, nrm, owner = np.concatenate(pts), np.concatenate(nrm), np.concatenate(owner)
     if len(parts) > 1:
         # a sample that, nudged outwards, enters another part is on a shared or buried face
-        keep = ~_inside(pts + BURIED_TOLERANCE * nrm, parts, planes, skip=owner)
+        keep = ~_inside(pts + BURIED_TOLERANCE * nrm, planes, skip=owner)
         pts, nrm = pts[keep], nrm[keep]
     dist, idx = _nearest(pts, grid)
     side = np.einsum("ij,ij->i", grid - pts[idx], nrm[idx])
@@ -167,7 +166,7 @@ def compute_sdf(parts: list[trimesh.Trimesh], resolution: int = DEFAULT_RESOLUTI
     unsure = np.abs(side) < 0.5 * dist
     if len(parts) > 1:
         unsure |= dist < 2.0 * float(np.linalg.norm(spacing))
-    inside[unsure] = _inside(grid[unsure], parts, planes)
+    inside[unsure] = _inside(grid[unsure], planes)
     values = np.where(inside, -dist, dist).reshape((resolution,) * 3)
     gradient = np.stack(np.gradient(values, *spacing, edge_order=1))
     return SDFGrid(lo, hi, values.astype(np.float32), gradient.astype(np.float32))
