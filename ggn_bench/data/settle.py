@@ -19,6 +19,31 @@ from ggn_bench.hands.model import HandModel
 from ggn_bench.sim.squeeze import squeeze_targets
 
 
+def least_free(inside_at, inside: np.ndarray, steps: int = 12, refine: int = 4) -> np.ndarray:
+    """Per entry, the least alpha in [0, 1] with ``inside_at(alpha)`` false: a coarse sweep of
+    ``steps`` then ``refine`` bisections. ``inside`` is ``inside_at(0)``; entries already free get 0,
+    entries still inside at alpha = 1 get 1. Shapes: ``inside`` (n, k) or (n,), as is alpha."""
+    lo = np.zeros(inside.shape)  # largest alpha known to be inside
+    hi = np.where(inside, 1.0, 0.0)  # smallest alpha known to be free (1 when none is)
+    pending = inside.copy()
+    for step in range(1, steps + 1):
+        if not pending.any():
+            break
+        trial = np.where(pending, step / steps, hi)
+        free = ~inside_at(trial) & pending
+        hi = np.where(free, trial, hi)
+        lo = np.where(pending & ~free, trial, lo)
+        pending &= ~free
+    for _ in range(refine):
+        if not inside.any():
+            break
+        mid = np.where(inside, 0.5 * (lo + hi), 0.0)
+        free = ~inside_at(mid)
+        hi = np.where(inside & free, mid, hi)
+        lo = np.where(inside & ~free, mid, lo)
+    return hi
+
+
 class FingerSettler:
     """Per-hand bookkeeping (which joints and links belong to which finger)."""
 
@@ -46,18 +71,37 @@ class FingerSettler:
         depth = sdf.depth(pts.float()).amax(dim=2).numpy()  # (n, nodes)
         return np.stack([(depth[:, self.node_finger == f] > 0).any(axis=1) for f in range(self.n_fingers)], axis=1)
 
+    def release(self, q: np.ndarray, root_T: np.ndarray, sdf: SDFQuery, steps: int = 12, refine: int = 4) -> np.ndarray:
+        """Joint angles (n, J): each finger that enters the object opened from ``q`` until it no
+        longer does (the least opening found, to within ``1 / (steps * 2**refine)`` of the range);
+        fingers outside the object stay where they are. ``release`` then ``settle`` leaves every
+        finger just touching."""
+        hand = self.hand
+        q = np.asarray(q, dtype=np.float64)
+        _, _, closes_up = squeeze_targets(hand, q, root_T, 0.0, 0.0)
+        delta = np.where(self.flex, np.where(closes_up, hand.lower, hand.upper) - q, 0.0)  # towards opening
+        q_at = self._finger_mover(q, delta)
+        root = torch.as_tensor(root_T, dtype=torch.float64)
+        hi = least_free(lambda a: self._touching(q_at(a), root, sdf), self._touching(q, root, sdf), steps, refine)
+        return np.clip(q_at(hi), hand.lower, hand.upper)
+
+    def _finger_mover(self, q: np.ndarray, delta: np.ndarray):
+        """alpha (n, fingers) -> q + alpha of each joint's finger x delta."""
+        fj = self.finger_of_joint
+
+        def q_at(alpha: np.ndarray) -> np.ndarray:
+            return q + np.where(fj >= 0, alpha[:, fj.clip(0)], 0.0) * delta
+
+        return q_at
+
     def settle(self, q: np.ndarray, root_T: np.ndarray, sdf: SDFQuery, steps: int = 12, refine: int = 4) -> np.ndarray:
         """Joint angles (n, J): each finger closed from ``q`` until it touches."""
         hand = self.hand
         q = np.asarray(q, dtype=np.float64)
         _, _, closes_up = squeeze_targets(hand, q, root_T, 0.0, 0.0)
         delta = np.where(self.flex, np.where(closes_up, hand.upper, hand.lower) - q, 0.0)
-        fj = self.finger_of_joint
+        q_at = self._finger_mover(q, delta)
         root = torch.as_tensor(root_T, dtype=torch.float64)
-
-        def q_at(alpha: np.ndarray) -> np.ndarray:
-            a = np.where(fj >= 0, alpha[:, fj.clip(0)], 0.0)
-            return q + a * delta
 
         n = len(q)
         lo = np.zeros((n, self.n_fingers))

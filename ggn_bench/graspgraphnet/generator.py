@@ -7,7 +7,8 @@ frame and the joints in radians, clipped to the URDF limits. The runner converts
 frame to the robot-native root pose with the spec's palm transform.
 
 Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``steps`` (K,
-default 3), ``static_world_edges``, ``threads`` (torch threads during ``generate``, default 1:
+default 3), ``static_world_edges``, ``refine`` (contact refinement of the final grasps,
+``ggn_bench/refine.py``; timed with the generation; off in the published method), ``threads`` (torch threads during ``generate``, default 1:
 intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
 caller's setting is restored afterwards), ``allow_unseen_hands``; and
 ``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ggn_bench.data.sdf import SDFQuery, compute_sdf, load_sdf
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.base import GeneratorBase, GraspObject
 from ggn_bench.geometry import matrix_to_pose
@@ -33,6 +35,7 @@ from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
 from ggn_bench.hands.model import HandModel
+from ggn_bench.refine import ContactRefiner
 
 GENERATOR_VERSION = "1"
 # option -> (ModelConfig field, value of that field when the option is on)
@@ -44,12 +47,14 @@ class GraspGraphNetGenerator(GeneratorBase):
     name = "graspgraphnet"
 
     def __init__(self, checkpoint: str | None = None, steps: int = 3, static_world_edges: bool = False,
-                 threads: int = 1, allow_unseen_hands: bool = False, standoff: tuple[float, float] | None = None,
+                 refine: bool = False, threads: int = 1, allow_unseen_hands: bool = False,
+                 standoff: tuple[float, float] | None = None,
                  no_cross_attention: bool | None = None, no_world_edges: bool | None = None,
                  direct_regression: bool | None = None, **options: Any) -> None:
         if options:
             raise TypeError(f"unknown graspgraphnet options: {', '.join(sorted(options))}")
-        super().__init__(checkpoint=checkpoint, steps=steps, static_world_edges=static_world_edges)
+        super().__init__(checkpoint=checkpoint, steps=steps, static_world_edges=static_world_edges, refine=refine)
+        self.refine = bool(refine)
         if int(steps) < 1:
             raise GGNError(f"graspgraphnet: steps must be >= 1, got {steps}")
         self.steps, self.static_world_edges, self.allow_unseen = int(steps), bool(static_world_edges), bool(allow_unseen_hands)
@@ -72,6 +77,8 @@ class GraspGraphNetGenerator(GeneratorBase):
         self._graphs: dict[tuple[str, str], tuple[HandGraph, HandContext]] = {}
         self._hier = HierarchyCache(cfg.levels, cfg.knn_within, cfg.knn_group)
         self._objects: dict[str, Any] = {}
+        self._refiners: dict[tuple[str, str], ContactRefiner] = {}
+        self._sdfs: dict[str, SDFQuery] = {}
 
     # ---- caches (untimed) ------------------------------------------------------------------------------
     def _graph(self, hand: HandModel) -> tuple[HandGraph, HandContext]:
@@ -94,11 +101,30 @@ class GraspGraphNetGenerator(GeneratorBase):
                                   torch.as_tensor(np.asarray(obj.points), dtype=torch.float64))
         return self._objects[key]
 
+    def _refiner(self, hand: HandModel) -> ContactRefiner:
+        key = (hand.name, hand.spec.content_hash())
+        if key not in self._refiners:
+            self._refiners[key] = ContactRefiner(hand)
+        return self._refiners[key]
+
+    def _sdf(self, obj: GraspObject) -> SDFQuery:
+        """The object's signed distance grid (cached on disk for assets with a hash)."""
+        key = object_key(obj)
+        if key not in self._sdfs:
+            if len(self._sdfs) > 64:
+                self._sdfs.clear()
+            grid = load_sdf(obj) if getattr(obj, "asset_hash", None) else compute_sdf(list(obj.convex_parts))
+            self._sdfs[key] = SDFQuery(grid)
+        return self._sdfs[key]
+
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
-        """Hand constants and the object's FPS/kNN hierarchy; the object encoding itself is
-        computed (and timed) in ``generate``."""
+        """Hand constants and the object's FPS/kNN hierarchy (and, to refine, its SDF); the
+        object encoding itself is computed (and timed) in ``generate``."""
         self._graph(hand)
         self._object(obj)
+        if self.refine:
+            self._refiner(hand)
+            self._sdf(obj)
 
     # ---- generation (timed) -------------------------------------------------------------------------------
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
@@ -124,5 +150,8 @@ class GraspGraphNetGenerator(GeneratorBase):
         x = integrate(self.model, hg, hctx, octx, sample_obj, x0, self.steps, self.static_world_edges)
         palm_T, q = grasp_from_state(hg, x.double(), scale, clip=True)
         q = torch.minimum(torch.maximum(q, hg.lower.double()), hg.upper.double())
-        return GraspBatch(hand.name, matrix_to_pose(palm_T.numpy()), q.numpy(),
-                          info={"checkpoint": str(self.info.path), "steps": self.steps})
+        palm, joints = palm_T.numpy(), q.numpy()
+        if self.refine:
+            palm, joints = self._refiner(hand).refine(palm, joints, self._sdf(obj))
+        return GraspBatch(hand.name, matrix_to_pose(palm), joints,
+                          info={"checkpoint": str(self.info.path), "steps": self.steps, "refine": self.refine})

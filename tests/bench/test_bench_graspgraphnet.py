@@ -1,5 +1,5 @@
 """Benchmarks: GraspGraphNet generation (ms per grasp at batch 1 and 100 for K = 1, 3, 10 on
-Allegro, object encoding included) and training throughput (samples/s, fp32 and bf16).
+Allegro, object encoding included; K = 3 also with contact refinement) and training throughput (samples/s, fp32 and bf16).
 
 Run: ``pytest tests/bench/test_bench_graspgraphnet.py --benchmark-enable`` (one torch thread).
 ``ms_per_grasp`` is wall time; ``cpu_ms_per_grasp`` is this process's CPU time, which stays
@@ -13,6 +13,7 @@ import time
 import pandas as pd
 import pytest
 import torch
+import trimesh
 
 from ggn_bench.graspgraphnet import checkpoint as ckpt
 from ggn_bench.graspgraphnet.config import TrainConfig
@@ -34,11 +35,13 @@ def checkpoint_path(tmp_path_factory):
 
 
 @pytest.mark.parametrize("batch", [1, 100])
-@pytest.mark.parametrize("steps", [1, 3, 10])
-def test_bench_generate(benchmark, checkpoint_path, steps, batch):
+@pytest.mark.parametrize("steps,refine", [(1, False), (3, False), (10, False), (3, True)],
+                         ids=["K1", "K3", "K10", "K3-refine"])
+def test_bench_generate(benchmark, checkpoint_path, steps, refine, batch):
     torch.set_num_threads(1)
     hand, obj = load_hand("allegro"), point_object("sphere", "sphere")
-    gen = GraspGraphNetGenerator(checkpoint=str(checkpoint_path), steps=steps)
+    obj.convex_parts = [trimesh.creation.icosphere(subdivisions=3, radius=0.04)]  # for the refinement's SDF
+    gen = GraspGraphNetGenerator(checkpoint=str(checkpoint_path), steps=steps, refine=refine)
     gen.prepare(hand, obj)
     gen.generate(hand, obj, batch, seed=0)  # warm-up
     cpu: list[float] = []
@@ -55,7 +58,7 @@ def test_bench_generate(benchmark, checkpoint_path, steps, batch):
     assert out.q.shape == (batch, hand.dof)
     if benchmark.stats is not None:
         benchmark.extra_info.update(
-            hand="allegro", K=steps, batch=batch,
+            hand="allegro", K=steps, refine=refine, batch=batch,
             ms_per_grasp=round(benchmark.stats.stats.median * 1000 / batch, 3),
             cpu_ms_per_grasp=round(sorted(cpu)[len(cpu) // 2] * 1000 / batch, 3))
 

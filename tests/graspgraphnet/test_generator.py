@@ -114,3 +114,28 @@ def test_generate_uses_its_own_thread_count_and_restores_the_callers(tiny_checkp
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_refine_option_takes_grasps_out_of_the_object(tiny_checkpoint, objects):
+    import trimesh
+
+    from ggn_bench.sim.penetration import part_planes, penetration_depth
+
+    hand = load_hand("allegro")
+    obj = objects["sphere"]
+    solid = type(obj)(**{**vars(obj), "convex_parts": [trimesh.creation.icosphere(subdivisions=3, radius=0.04)]})
+    planes = part_planes(solid.convex_parts)
+
+    def worst_depth(batch) -> np.ndarray:
+        pts = hand.surface_points(torch.as_tensor(batch.q), torch.as_tensor(batch.root_poses(hand))).numpy()
+        return penetration_depth(pts, planes).reshape(len(batch.q), -1).max(axis=1)
+
+    plain = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint)).generate(hand, solid, 16, seed=0)
+    gen = GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), refine=True)
+    gen.prepare(hand, solid)
+    refined = gen.generate(hand, solid, 16, seed=0)
+    assert problems(refined, hand, 16) == [None] * 16 and refined.info["refine"] is True
+    before, after = worst_depth(plain), worst_depth(refined)
+    assert before.max() > 0.005, "the tiny model's grasps should start inside the sphere"
+    assert np.median(after) < 0.003 and (after <= before + 1e-3).all()
+    assert gen.options["refine"] is True  # recorded with the run's options
