@@ -57,7 +57,8 @@ _err = Console(stderr=True, highlight=False)
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: user errors become one line on stderr and exit code 2."""
     try:
-        app(args=argv, standalone_mode=False)
+        # outside standalone mode click *returns* the code of a typer.Exit instead of exiting
+        code = app(args=argv, standalone_mode=False)
     except GGNError as exc:
         _err.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
         sys.exit(exc.exit_code)
@@ -73,6 +74,8 @@ def main(argv: list[str] | None = None) -> None:
             exc.show()
             sys.exit(exc.exit_code)
         raise
+    if isinstance(code, int) and code:
+        sys.exit(code)
 
 
 if __name__ == "__main__":

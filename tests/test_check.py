@@ -51,6 +51,22 @@ def test_large_drop_fails_and_names_hand_and_objects(tmp_path: Path) -> None:
     assert exc.value.exit_code == 1
 
 
+def test_the_console_command_exits_non_zero_on_a_regression(tmp_path: Path) -> None:
+    """What CI runs: ``ggn-bench check`` through the console entry point, not the typer app."""
+    import subprocess
+    import sys
+
+    ref = reference(tmp_path)
+    same = reference(tmp_path / "same")
+    worse = make_run(tmp_path / "worse", {("allegro", MUG): (20, 50), ("allegro", CUBE): (20, 50),
+                                          **per_object("shadow", [6] * 5)})
+    cmd = [sys.executable, "-c", "from ggn_bench.cli import main; main()", "check"]
+    failed = subprocess.run([*cmd, str(worse), "--against", str(ref)], capture_output=True, text=True)
+    assert failed.returncode == 1 and "FAILED" in failed.stdout + failed.stderr
+    passed = subprocess.run([*cmd, str(same), "--against", str(ref)], capture_output=True, text=True)
+    assert passed.returncode == 0, passed.stderr
+
+
 def test_small_drop_within_chance_passes(tmp_path: Path) -> None:
     ref = make_run(tmp_path / "ref", per_object("allegro", [8] * 5))  # 40/50
     cur = make_run(tmp_path / "cur", per_object("allegro", [8, 8, 8, 7, 7]))  # 38/50
