@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The GraspGraphNet evaluation, written to results/graspgraphnet-report/:
-#   bench40.md  the shipped model beside `heuristic` on bench40 for the 3 base hands and the 7
-#               finger-removal variants (Table I + Table II);
+#   bench40.md  the shipped model (as published, and with --opt refine=true) beside `heuristic`
+#               on bench40 for the 3 base hands and the 7 finger-removal variants (Tables I, II);
 #   proc40.md   the same two methods on proc40 for the base hands, plus the ablations of the
-#               same checkpoint: K = 1 / 10 Euler steps and static world edges (and, when given,
+#               same checkpoint: K = 1 / 10 Euler steps, static world edges, contact refinement (and, when given,
 #               the separately trained direct-regression / no-cross-attention checkpoints).
 # Runs go to $RUNS/<set>/ (not committed); plots next to each report.
 #
@@ -27,10 +27,12 @@ run() { ggn-bench run --grasps "$GRASPS" --workers "$WORKERS" "$@"; }
 # bench40: every hand, both methods.
 run --out "$RUNS/bench40" --method graspgraphnet --hand "$BASE,$ABLATED" --objects bench40
 run --out "$RUNS/bench40" --method heuristic --hand "$BASE,$ABLATED" --objects bench40
+run --out "$RUNS/bench40" --method graspgraphnet --hand "$BASE,$ABLATED" --objects bench40 --opt refine=true
 
 # proc40: base hands, both methods, then the inference-time ablations of the shipped checkpoint.
 run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40
 run --out "$RUNS/proc40" --method heuristic --hand "$BASE" --objects proc40
+run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt refine=true
 for k in 1 10; do
   run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt steps="$k"
 done
