@@ -167,3 +167,20 @@ def test_ablated_hand_keeps_remaining_fk():
     fb = base.forward_kinematics(q_base)
     for i, link in enumerate(abl.link_names):
         torch.testing.assert_close(fa[:, i], fb[:, base.link_names.index(link)], atol=1e-12, rtol=0)
+
+
+def test_content_hash_is_kept_until_the_urdf_changes(tmp_path):
+    import dataclasses
+    import os
+    import shutil
+
+    spec = load_hand("allegro").spec
+    urdf = tmp_path / "allegro.urdf"
+    shutil.copy(spec.urdf, urdf)
+    copy = dataclasses.replace(spec, urdf=urdf)
+    first = copy.content_hash()
+    assert copy.content_hash() == first == dataclasses.replace(spec, urdf=urdf).content_hash()
+    urdf.write_text(urdf.read_text() + "<!-- edited -->\n")
+    os.utime(urdf, ns=(1, 1))  # even with an mtime from the past, the size differs
+    assert copy.content_hash() != first
+    assert dataclasses.replace(copy, palm_xyz=(0.0, 0.0, 0.01)).content_hash() != copy.content_hash()

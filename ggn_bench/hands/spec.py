@@ -90,10 +90,20 @@ class HandSpec:
         return np.asarray(self.squeeze_link_dir_overrides.get(joint, self.squeeze_link_dir), float)
 
     def content_hash(self) -> str:
-        """Hash of the spec's content and its URDF's bytes: changes when the hand changes."""
+        """Hash of the spec's content and its URDF's bytes: changes when the hand changes.
+
+        Kept per instance while the URDF's size and mtime stay the same: generators look it up on
+        every call, and dumping the spec costs milliseconds (a tenth of a batch-1 generation)."""
+        st = Path(self.urdf).stat()
+        stamp = (st.st_mtime_ns, st.st_size)
+        cached = self.__dict__.get("_content_hash")
+        if cached is not None and cached[0] == stamp:
+            return cached[1]
         h = hashlib.sha256(yaml.safe_dump(self.to_dict(relative_to=None), sort_keys=True).encode())
         h.update(Path(self.urdf).read_bytes())
-        return h.hexdigest()[:16]
+        digest = h.hexdigest()[:16]
+        object.__setattr__(self, "_content_hash", (stamp, digest))  # frozen: a cache, not a field
+        return digest
 
     # ---- (de)serialisation ---------------------------------------------------------------
     def to_dict(self, relative_to: Path | None = None) -> dict[str, Any]:
