@@ -7,6 +7,9 @@ finger flexes from its optimised angles towards closing (the squeeze controller'
 rule) until any of its links' surface points reaches the object (the SDF of its convex parts, the
 simulator's geometry), then bisects to within a small fraction of the range. Fingers already
 in contact stay where they are; abduction joints never move.
+
+``release`` is the converse, for grasps that come out of a model rather than the optimiser:
+every finger that enters the object opens until it is free (``ggn_bench/refine.py``).
 """
 
 from __future__ import annotations
