@@ -47,34 +47,34 @@ class ContactRefiner:
         self.palm_nodes = np.flatnonzero((self.settler.node_finger < 0) & has_geometry)
 
     @torch.no_grad()
-    def _palm_inside(self, palm_T: np.ndarray, q: np.ndarray, sdf: SDFQuery) -> np.ndarray:
-        """(n,): does any link outside the fingers touch or enter the object?"""
-        if not len(self.palm_nodes):
-            return np.zeros(len(q), dtype=bool)
-        root = self.hand.root_pose_from_palm(torch.as_tensor(palm_T, dtype=torch.float64))
-        pts = self.hand.surface_points(torch.as_tensor(q, dtype=torch.float64), root)
-        pts = pts[:, self.palm_nodes, : self.settler.points]
-        return (sdf.depth(pts.float()).flatten(1) > 0).any(dim=1).numpy()
-
     def back_off(self, palm_T: np.ndarray, q: np.ndarray, sdf: SDFQuery) -> np.ndarray:
         """Palm frames (n, 4, 4) moved back along -z (the palm normal points into the grasp)
-        the least distance that takes the palm out of the object."""
+        the least distance that takes every link outside the fingers out of the object.
+
+        The joints do not change, so the hand moves rigidly: its surface points are computed once
+        and translated, not re-run through forward kinematics at every step of the search."""
         p = self.params
-        normal = palm_T[:, :3, 2]
+        palm_T = np.asarray(palm_T, dtype=np.float64)
+        if not len(self.palm_nodes):
+            return palm_T.copy()
+        root = self.hand.root_pose_from_palm(torch.as_tensor(palm_T))
+        pts = self.hand.surface_points(torch.as_tensor(q, dtype=torch.float64), root)
+        pts = pts[:, self.palm_nodes, : self.settler.points].flatten(1, 2)  # (n, P, 3)
+        step = torch.as_tensor(palm_T[:, :3, 2] * p.max_backoff_m)  # (n, 3): alpha = 1
 
-        def moved(alpha: np.ndarray) -> np.ndarray:
-            out = palm_T.copy()
-            out[:, :3, 3] -= (alpha * p.max_backoff_m)[:, None] * normal
-            return out
+        def inside_at(alpha: np.ndarray) -> np.ndarray:
+            moved = pts - torch.as_tensor(alpha)[:, None, None] * step[:, None, :]
+            return (sdf.depth(moved.float()) > 0).any(dim=1).numpy()
 
-        alpha = least_free(lambda a: self._palm_inside(moved(a), q, sdf), self._palm_inside(palm_T, q, sdf),
-                           p.steps, p.bisections)
-        return moved(alpha)
+        alpha = least_free(inside_at, inside_at(np.zeros(len(q))), p.steps, p.bisections)
+        out = palm_T.copy()
+        out[:, :3, 3] -= alpha[:, None] * palm_T[:, :3, 2] * p.max_backoff_m
+        return out
 
     def refine(self, palm_T: np.ndarray, q: np.ndarray, sdf: SDFQuery) -> tuple[np.ndarray, np.ndarray]:
         """Refined (palm frames (n, 4, 4), joint angles (n, J)); joints stay within limits."""
         p = self.params
-        palm_T = self.back_off(np.asarray(palm_T, dtype=np.float64), np.asarray(q, dtype=np.float64), sdf)
+        palm_T = self.back_off(palm_T, np.asarray(q, dtype=np.float64), sdf)
         root_T = self.hand.root_pose_from_palm(torch.as_tensor(palm_T)).numpy()
         q = self.settler.release(q, root_T, sdf, p.steps, p.bisections)
         q = self.settler.settle(q, root_T, sdf, p.steps, p.bisections)

@@ -8,8 +8,8 @@ frame to the robot-native root pose with the spec's palm transform.
 
 Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``steps`` (K,
 default 3), ``static_world_edges``, ``refine`` (contact refinement of the final grasps,
-``ggn_bench/refine.py``; timed with the generation; off in the published method), ``threads`` (torch threads during ``generate``, default 1:
-intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
+``ggn_bench/refine.py``; timed with the generation; off in the published method),
+``threads`` (torch threads during ``generate``, default 1: intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
 caller's setting is restored afterwards), ``allow_unseen_hands``; and
 ``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
 checkpoint was trained (they select a separately trained ablation checkpoint, they cannot
