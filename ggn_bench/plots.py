@@ -1,4 +1,4 @@
-"""Figures of the report: success per hand (with Wilson error bars) and a per-object heat map.
+"""Figures of the report: success per hand (Wilson error bars), a per-object heat map, ablations.
 
 Drawn on ``matplotlib.figure.Figure`` with the Agg canvas directly, never through pyplot, so
 importing this module changes no global backend and the same data gives the same PNG.
@@ -16,7 +16,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ggn_bench.errors import GGNError
-from ggn_bench.report import hand_sort_key, trials_frame
+from ggn_bench.report import (
+    AblationComparison,
+    ablation_comparisons,
+    hand_sort_key,
+    is_ablated,
+    trials_frame,
+)
 from ggn_bench.stats import wilson_interval
 from ggn_bench.store import RunMeta
 
@@ -94,8 +100,43 @@ def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Pat
     return _save(fig, out_png)
 
 
+def plot_ablations(comparisons: list[AblationComparison], out_png: Path) -> Path:
+    """Forest plot: each variant's difference to the default run (Avg with its 95% interval,
+    per-hand estimates as markers), one panel per method."""
+    if not comparisons:
+        raise GGNError(f"{out_png}: no ablations to plot (a method needs a default-options run and a variant)")
+    methods = sorted({c.method for c in comparisons})
+    groups = [[c for c in comparisons if c.method == m] for m in methods]
+    height = 1.2 + 0.35 * sum(len(g) for g in groups) + 0.6 * len(groups)
+    longest = max(len(c.variant) for c in comparisons)
+    fig = Figure(figsize=(6.5 + 0.065 * longest, height), layout="constrained")
+    axes = fig.subplots(len(groups), 1, squeeze=False)[:, 0]
+    markers = "os^Dv<>pP*"
+    for ax, group in zip(axes, groups, strict=True):
+        y = np.arange(len(group))[::-1]
+        avg = np.array([[c.average.estimate, c.average.low, c.average.high] for c in group]) * 100.0
+        ax.errorbar(avg[:, 0], y, xerr=[avg[:, 0] - avg[:, 1], avg[:, 2] - avg[:, 0]], fmt="o", color="k",
+                    capsize=3, label="Avg (95% paired interval)", zorder=3)
+        for j, hand in enumerate(group[0].hands):
+            est = [100.0 * d.estimate if d is not None else np.nan for d in (c.per_hand[j] for c in group)]
+            ax.scatter(est, y, marker=markers[j % len(markers)], s=18, alpha=0.7, label=hand, zorder=2)
+        ax.axvline(0.0, color="0.5", lw=1)
+        ax.set_yticks(y, [c.variant for c in group], fontsize="small")
+        ax.set_xlabel("Difference in success rate (percentage points)", fontsize="small")
+        ax.set_title(f"Difference to {group[0].reference}", fontsize="medium")
+        ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _save(fig, out_png)
+
+
 def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path) -> list[Path]:
-    """Both figures into ``out_dir`` (``success.png``, ``per_object.png``)."""
+    """The figures into ``out_dir``: ``success.png``, ``per_object.png`` and, where the runs
+    hold variants of a method beside its default run, ``ablations.png`` (base hands)."""
     out_dir = Path(out_dir)
-    return [plot_success(df, metas, out_dir / "success.png"),
-            plot_per_object(df, metas, out_dir / "per_object.png")]
+    written = [plot_success(df, metas, out_dir / "success.png"),
+               plot_per_object(df, metas, out_dir / "per_object.png")]
+    tr = trials_frame(df, metas)
+    base = sorted((h for h in tr["hand"].unique() if not is_ablated(h)), key=hand_sort_key)
+    comparisons = ablation_comparisons(tr, base, n_boot=2000, seed=0)
+    if comparisons:
+        written.append(plot_ablations(comparisons, out_dir / "ablations.png"))
+    return written

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from ggn_bench.errors import GGNError
-from ggn_bench.stats import bootstrap_rate_interval, wilson_interval
+from ggn_bench.stats import bootstrap_difference_interval, bootstrap_rate_interval, wilson_interval
 from ggn_bench.store import RunMeta
 
 PENETRATION_LIMIT_MM = 5.0
@@ -122,10 +122,14 @@ def trials_frame(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame
     by_folder = run_labels(metas)
     lookup = dict(by_folder)
     lookup.update({metas[rid].run_id: lab for rid, lab in by_folder.items()})
+    defaults = {rid: not metas[rid].options for rid in by_folder}
+    defaults.update({metas[rid].run_id: flag for rid, flag in defaults.items()})
     ran = df["failure"].isna()
     return pd.DataFrame(
         {
             "label": df["run_id"].map(lookup).fillna(df["method"]).astype(str),
+            "method": df["method"].astype(str),
+            "default_options": df["run_id"].map(defaults).fillna(False).astype(bool),
             "hand": df["hand"].astype(str),
             "object": df["object"].astype(str),
             "ok": success_flags(df),
@@ -248,6 +252,100 @@ def interval_table(tr: pd.DataFrame, hands: list[str], title: str, *, n_boot: in
         "it is wider when success depends on the object.",
     ]
     return Table(title, ["Method", *hands], rows, notes)
+
+
+@dataclass(frozen=True)
+class Difference:
+    """Variant minus reference success rate (fractions), with its 95% paired interval."""
+
+    estimate: float
+    low: float
+    high: float
+
+    @property
+    def verdict(self) -> str:
+        return "higher" if self.low > 0 else "lower" if self.high < 0 else "no clear difference"
+
+
+@dataclass(frozen=True)
+class AblationComparison:
+    """One variant of a method against the method's default-options run, on shared pairs."""
+
+    method: str
+    reference: str
+    variant: str
+    hands: list[str]
+    per_hand: list[Difference | None]  # None: the hand has no shared pairs
+    average: Difference  # of the mean per-hand rates
+    trials: int  # the variant's trials in the shared pairs
+
+
+def ablation_comparisons(tr: pd.DataFrame, hands: list[str], *, n_boot: int, seed: int) -> list[AblationComparison]:
+    """Per method run with several option sets: each variant minus the default-options run.
+
+    Both sides are restricted to the (hand, object) pairs both ran, so a variant that is still
+    running (or ran on fewer objects) is compared like for like. The interval is a paired
+    bootstrap over objects (:func:`~ggn_bench.stats.bootstrap_difference_interval`): the
+    objects are shared, and most of the spread of a success rate is between objects.
+    """
+    out = []
+    tr = tr[tr["hand"].isin(hands)]
+    for method in sorted(tr["method"].unique()):
+        sub = tr[tr["method"] == method]
+        references = sorted(sub.loc[sub["default_options"], "label"].unique())
+        if len(references) != 1:
+            continue  # no single run of the method as published to compare against
+        ref = references[0]
+        per_pair = sub.groupby(["label", "hand", "object"])["ok"].agg(["sum", "size"])
+        for label in (lab for lab in _labels(sub) if lab != ref):
+            pairs = set(per_pair.loc[ref].index) & set(per_pair.loc[label].index)
+            if not pairs:
+                continue
+            objects = sorted({o for _, o in pairs})
+            ka, na, kb, nb = (np.zeros((len(objects), len(hands)), dtype=np.int64) for _ in range(4))
+            for j, h in enumerate(hands):
+                for i, o in enumerate(objects):
+                    if (h, o) in pairs:
+                        ka[i, j], na[i, j] = per_pair.loc[(ref, h, o)]
+                        kb[i, j], nb[i, j] = per_pair.loc[(label, h, o)]
+            counts = (ka, na, kb, nb)
+            average = _difference(counts, list(range(len(hands))), n_boot=n_boot, seed=seed)
+            assert average is not None  # there are shared pairs
+            per_hand = [_difference(counts, [j], n_boot=n_boot, seed=seed) for j in range(len(hands))]
+            out.append(AblationComparison(method, ref, label, list(hands), per_hand, average, int(nb.sum())))
+    return out
+
+
+def _difference(counts: tuple[np.ndarray, ...], cols: list[int], *, n_boot: int, seed: int) -> Difference | None:
+    ka, na, kb, nb = (c[:, cols] for c in counts)
+    if not nb.any():
+        return None
+    est, (lo, hi) = bootstrap_difference_interval((ka, na), (kb, nb), n_boot=n_boot, seed=seed)
+    return Difference(est, lo, hi)
+
+
+def _difference_cell(d: Difference | None) -> str:
+    return MISSING if d is None else f"{100 * d.estimate:+.2f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]"
+
+
+def ablation_tables(comparisons: Sequence[AblationComparison], *, n_boot: int, seed: int) -> list[Table]:
+    """One table per method of :func:`ablation_comparisons`: rows = variants."""
+    tables = []
+    for method in sorted({c.method for c in comparisons}):
+        group = [c for c in comparisons if c.method == method]
+        ref, hands = group[0].reference, group[0].hands
+        rows = [[c.variant, *map(_difference_cell, c.per_hand), _difference_cell(c.average), c.average.verdict,
+                 str(c.trials)] for c in group]
+        notes = [
+            f"Cells: success rate of the variant minus that of {ref}, in percentage points, "
+            f"with a 95% paired bootstrap interval over objects (B={n_boot}, seed {seed}). "
+            "Avg: difference of the mean per-hand rates.",
+            "Only the (hand, object) pairs both runs have are compared; Trials counts the variant's. "
+            "Verdict: higher / lower where the Avg interval excludes 0.",
+        ]
+        tables.append(Table(f"Ablations of {method}: difference to {ref}",
+                            ["Variant", *hands, "Avg", "Verdict", "Trials"], rows, notes))
+    return tables
 
 
 def per_object_tables(tr: pd.DataFrame) -> list[Table]:
@@ -382,6 +480,7 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
         tables.append(success_table(_with_penetration_limit(tr), base,
                                     f"Success rate per hand (success, penetration <= {PENETRATION_LIMIT_MM:g} mm)",
                                     timing=False))
+        tables += ablation_tables(ablation_comparisons(tr, base, n_boot=n_boot, seed=seed), n_boot=n_boot, seed=seed)
     if ablated:
         tables.append(success_table(tr, ablated, "Finger removal", timing=False))
         tables.append(interval_table(tr, ablated, "95% intervals: finger removal", n_boot=n_boot, seed=seed))

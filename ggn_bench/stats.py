@@ -122,3 +122,48 @@ def holm_adjust(p_values: Sequence[float]) -> list[float]:
         running = max(running, min(1.0, (m - rank) * p_values[i]))
         adjusted[i] = running
     return adjusted
+
+
+def bootstrap_difference_interval(
+    reference: tuple[np.ndarray, np.ndarray],
+    variant: tuple[np.ndarray, np.ndarray],
+    *,
+    confidence: float = 0.95,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> tuple[float, Interval]:
+    """Difference ``variant - reference`` of the mean per-column success rate, with its interval.
+
+    Each side is ``(successes, trials)``, arrays of shape (objects, columns): one column per
+    hand, the same objects in the same rows on both sides (0 trials where a pair is missing).
+    The statistic is the mean over columns of each column's pooled rate, as in the report's
+    Avg. Objects are resampled with replacement *jointly* for both sides, so the interval is
+    that of a paired comparison: a variant run on the same objects is not penalised for the
+    object-to-object spread that both share. Seeded. Returns ``(estimate, (lo, hi))``.
+    """
+    ka, na = (np.atleast_2d(np.asarray(a, dtype=np.int64).T).T for a in reference)
+    kb, nb = (np.atleast_2d(np.asarray(a, dtype=np.int64).T).T for a in variant)
+    if not (ka.shape == na.shape == kb.shape == nb.shape) or ka.ndim != 2:
+        raise ValueError("successes and trials of both sides must be arrays of one (objects, columns) shape")
+    if np.any(ka < 0) or np.any(ka > na) or np.any(kb < 0) or np.any(kb > nb):
+        raise ValueError("need 0 <= successes <= trials for every object")
+
+    def mean_rate_difference(idx: np.ndarray) -> np.ndarray:
+        # idx (B, objects) -> (B,) statistic; a column with no trials in a resample is left out
+        ta, tb = na[idx].sum(axis=1), nb[idx].sum(axis=1)
+        ok = (ta > 0) & (tb > 0)
+        diff = np.where(ok, kb[idx].sum(axis=1) / np.maximum(tb, 1) - ka[idx].sum(axis=1) / np.maximum(ta, 1), 0.0)
+        columns = ok.sum(axis=1)
+        return np.where(columns > 0, diff.sum(axis=1) / np.maximum(columns, 1), np.nan)
+
+    if len(ka) == 0:
+        return (math.nan, (-1.0, 1.0))
+    estimate = float(mean_rate_difference(np.arange(len(ka))[None, :])[0])
+    if not math.isfinite(estimate):
+        return (math.nan, (-1.0, 1.0))
+    rng = np.random.default_rng(seed)
+    stats = mean_rate_difference(rng.integers(0, len(ka), size=(n_boot, len(ka))))
+    stats = stats[np.isfinite(stats)]
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    lo, hi = np.percentile(stats, [tail, 100.0 - tail])
+    return (estimate, (float(lo), float(hi)))

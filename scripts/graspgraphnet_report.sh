@@ -2,7 +2,7 @@
 # The GraspGraphNet evaluation, written to results/graspgraphnet-report/:
 #   bench40.md  the shipped model (as published, and with --opt refine=true) beside `heuristic`
 #               on bench40 for the 3 base hands and the 7 finger-removal variants (Tables I, II);
-#   proc40.md   the same two methods on proc40 for the base hands, plus the ablations of the
+#   proc40.md   the same on proc40 (all 10 hands), plus the ablations of the
 #               same checkpoint: K = 1 / 10 Euler steps, static world edges, contact refinement (and, when given,
 #               the separately trained direct-regression / no-cross-attention checkpoints).
 # Runs go to $RUNS/<set>/ (not committed); plots next to each report.
@@ -24,15 +24,13 @@ ABLATED="allegro_wo_f1,allegro_wo_f2,allegro_wo_f3,shadow_wo_f1,shadow_wo_f2,sha
 
 run() { ggn-bench run --grasps "$GRASPS" --workers "$WORKERS" "$@"; }
 
-# bench40: every hand, both methods.
-run --out "$RUNS/bench40" --method graspgraphnet --hand "$BASE,$ABLATED" --objects bench40
-run --out "$RUNS/bench40" --method heuristic --hand "$BASE,$ABLATED" --objects bench40
-run --out "$RUNS/bench40" --method graspgraphnet --hand "$BASE,$ABLATED" --objects bench40 --opt refine=true
-
-# proc40: base hands, both methods, then the inference-time ablations of the shipped checkpoint.
-run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40
-run --out "$RUNS/proc40" --method heuristic --hand "$BASE" --objects proc40
-run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt refine=true
+# Ordered by what the tables need most, so an interrupted run leaves the most useful part done:
+# the shipped model and `heuristic` on every hand of both sets, then the ablations of the same
+# checkpoint (base hands, proc40), then the contact-refinement rows.
+ALL="$BASE,$ABLATED"
+run --out "$RUNS/bench40" --method graspgraphnet --hand "$ALL" --objects bench40
+run --out "$RUNS/proc40" --method graspgraphnet --hand "$ALL" --objects proc40
+run --out "$RUNS/proc40" --method heuristic --hand "$ALL" --objects proc40
 for k in 1 10; do
   run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt steps="$k"
 done
@@ -42,6 +40,9 @@ for ckpt in "${DIRECT_CHECKPOINT:-}" "${NO_XATTN_CHECKPOINT:-}"; do
     run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt checkpoint="$ckpt"
   fi
 done
+run --out "$RUNS/bench40" --method heuristic --hand "$ALL" --objects bench40
+run --out "$RUNS/proc40" --method graspgraphnet --hand "$ALL" --objects proc40 --opt refine=true
+run --out "$RUNS/bench40" --method graspgraphnet --hand "$ALL" --objects bench40 --opt refine=true
 
 mkdir -p "$REPORT"
 for set in bench40 proc40; do

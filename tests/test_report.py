@@ -16,7 +16,7 @@ from scipy import stats as sps
 from typer.testing import CliRunner
 
 from ggn_bench.errors import GGNError
-from ggn_bench.plots import plot_per_object, plot_success
+from ggn_bench.plots import plot_ablations, plot_per_object, plot_success, write_plots
 from ggn_bench.report import (
     RENDERERS,
     Table,
@@ -28,7 +28,13 @@ from ggn_bench.report import (
     run_labels,
 )
 from ggn_bench.report_cli import check_command, report_command
-from ggn_bench.stats import bootstrap_rate_interval, drop_test, holm_adjust, wilson_interval
+from ggn_bench.stats import (
+    bootstrap_difference_interval,
+    bootstrap_rate_interval,
+    drop_test,
+    holm_adjust,
+    wilson_interval,
+)
 from ggn_bench.store import TRIAL_SCHEMA, RunMeta, load_results, open_run
 
 Pair = tuple[str, str]
@@ -154,6 +160,31 @@ def test_finger_removal_table_grouped_by_base(tmp_path: Path) -> None:
     assert tabs["Success rate per hand"].columns[1:-2] == ["allegro"]
 
 
+ABLATIONS = "Ablations of ggn: difference to ggn [default options]"
+
+
+def test_ablation_table_compares_each_variant_with_the_default_run(tmp_path: Path) -> None:
+    make_run(tmp_path, {**per_object("allegro", [2, 4, 6, 8, 9]), **per_object("shadow", [1, 1, 1, 1, 1])})
+    make_run(tmp_path, {**per_object("allegro", [4, 6, 8, 10, 10]), **per_object("shadow", [1, 1, 1, 1, 1])},
+             options={"steps": 10})
+    make_run(tmp_path, per_object("allegro", [0, 0, 0], objects=FIVE[:3]), options={"steps": 1})
+    t = tables_of(tmp_path)[ABLATIONS]
+    assert t.columns == ["Variant", "allegro", "shadow", "Avg", "Verdict", "Trials"]
+    ten, one = t.rows  # sorted by label
+    # steps=10: +1.8 successes per allegro object on average (+18 points), shadow unchanged
+    assert ten[0] == "ggn [steps=10]" and ten[1].startswith("+18.00 [") and ten[2] == "+0.00 [+0.0, +0.0]"
+    assert ten[3].startswith("+9.00 [") and ten[4:] == ["higher", "100"]
+    # steps=1 ran on 3 objects of one hand: only those pairs are compared (2, 4, 6 -> 0)
+    assert one[1].startswith("-40.00 [") and one[2] == "-" and one[3].startswith("-40.00 [")
+    assert one[4:] == ["lower", "30"]
+
+
+def test_no_ablation_table_without_a_single_default_run(tmp_path: Path) -> None:
+    make_run(tmp_path, per_object("allegro", [5] * 5), options={"steps": 1})
+    make_run(tmp_path, per_object("allegro", [6] * 5), options={"steps": 10})
+    assert not [title for title in tables_of(tmp_path) if title.startswith("Ablations")]
+
+
 def test_per_object_table(tmp_path: Path) -> None:
     run = make_run(tmp_path, {("allegro", "cmap/contactdb+apple"): (3, 4), ("barrett", "gso/5_HTP"): (1, 4)})
     t = tables_of(run)["Per-object success: ggn"]
@@ -237,6 +268,28 @@ def test_bootstrap_interval_contains_estimate_and_is_seeded() -> None:
     assert a[0] < a[1]
     assert bootstrap_rate_interval([], []) == (0.0, 1.0)
     assert bootstrap_rate_interval([4, 4], [5, 5]) == pytest.approx((0.8, 0.8))
+
+
+def test_paired_difference_interval() -> None:
+    n = np.full((6, 2), 20)
+    ref = np.array([[1, 2], [5, 6], [10, 10], [15, 14], [17, 18], [2, 3]])
+    # the same objects on both sides give a zero-width interval at 0
+    assert bootstrap_difference_interval((ref, n), (ref, n)) == (0.0, (0.0, 0.0))
+    # a constant shift of 2 successes per object is +10 points, whatever the spread between
+    # objects: pairing takes that spread out (an unpaired interval would be tens of points wide)
+    est, (lo, hi) = bootstrap_difference_interval((ref, n), (ref + 2, n))
+    assert est == pytest.approx(0.10) and (lo, hi) == pytest.approx((0.10, 0.10))
+    # mixed changes: the estimate is the mean of the column differences, inside the interval
+    var = ref + np.array([[3, 0], [0, -1], [4, 1], [-2, 0], [1, 1], [3, 2]])
+    est, (lo, hi) = bootstrap_difference_interval((ref, n), (var, n), n_boot=500, seed=3)
+    assert est == pytest.approx(((9 / 120) + (3 / 120)) / 2)
+    assert lo < est < hi and (lo, hi) == bootstrap_difference_interval((ref, n), (var, n), n_boot=500, seed=3)[1]
+    # one column (a single hand) may be given as 1-D arrays
+    assert bootstrap_difference_interval((ref[:, 0], n[:, 0]), (ref[:, 0] + 1, n[:, 0]))[0] == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="shape"):
+        bootstrap_difference_interval((ref, n), (ref[:3], n[:3]))
+    with pytest.raises(ValueError, match="successes <= trials"):
+        bootstrap_difference_interval((ref, n), (ref + 20, n))
 
 
 def test_drop_test_z_and_fisher() -> None:
@@ -323,6 +376,20 @@ def test_plots_write_deterministic_pngs(tmp_path: Path) -> None:
         assert data.startswith(b"\x89PNG") and len(data) > 2000
     again = plot_success(df, metas, tmp_path / "b.png")
     assert again.read_bytes() == paths[0].read_bytes()
+
+
+def test_write_plots_adds_the_ablation_plot_when_a_method_has_variants(tmp_path: Path) -> None:
+    make_run(tmp_path / "r", per_object("allegro", [8, 7, 9, 6, 10]))
+    df, metas = load_results([tmp_path / "r"])
+    assert [p.name for p in write_plots(df, metas, tmp_path / "one")] == ["success.png", "per_object.png"]
+    make_run(tmp_path / "r", per_object("allegro", [5, 7, 3, 6, 2]), options={"steps": 1})
+    df, metas = load_results([tmp_path / "r"])
+    written = write_plots(df, metas, tmp_path / "two")
+    assert [p.name for p in written] == ["success.png", "per_object.png", "ablations.png"]
+    assert written[2].read_bytes().startswith(b"\x89PNG")
+    assert write_plots(df, metas, tmp_path / "three")[2].read_bytes() == written[2].read_bytes()
+    with pytest.raises(GGNError, match="no ablations to plot"):
+        plot_ablations([], tmp_path / "none.png")
 
 
 def _app() -> typer.Typer:
