@@ -328,8 +328,10 @@ def _difference_cell(d: Difference | None) -> str:
     return MISSING if d is None else f"{100 * d.estimate:+.2f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]"
 
 
-def ablation_tables(comparisons: Sequence[AblationComparison], *, n_boot: int, seed: int) -> list[Table]:
-    """One table per method of :func:`ablation_comparisons`: rows = variants."""
+def ablation_tables(comparisons: Sequence[AblationComparison], *, n_boot: int, seed: int,
+                    scope: str = "") -> list[Table]:
+    """One table per method of :func:`ablation_comparisons`: rows = variants; ``scope`` names
+    the hands in the title when it is not the base hands."""
     tables = []
     for method in sorted({c.method for c in comparisons}):
         group = [c for c in comparisons if c.method == method]
@@ -343,7 +345,8 @@ def ablation_tables(comparisons: Sequence[AblationComparison], *, n_boot: int, s
             "Only the (hand, object) pairs both runs have are compared; Trials counts the variant's. "
             "Verdict: higher / lower where the Avg interval excludes 0.",
         ]
-        tables.append(Table(f"Ablations of {method}: difference to {ref}",
+        where = f" ({scope})" if scope else ""
+        tables.append(Table(f"Ablations of {method}{where}: difference to {ref}",
                             ["Variant", *hands, "Avg", "Verdict", "Trials"], rows, notes))
     return tables
 
@@ -484,6 +487,8 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
     if ablated:
         tables.append(success_table(tr, ablated, "Finger removal", timing=False))
         tables.append(interval_table(tr, ablated, "95% intervals: finger removal", n_boot=n_boot, seed=seed))
+        tables += ablation_tables(ablation_comparisons(tr, ablated, n_boot=n_boot, seed=seed),
+                                  n_boot=n_boot, seed=seed, scope="finger removal")
     tables += per_object_tables(tr)
     tables.append(penetration_table(tr))
     if not_run:

@@ -3,7 +3,7 @@
 #   bench40.md  the shipped model (as published, and with --opt refine=true) beside `heuristic`
 #               on bench40 for the 3 base hands and the 7 finger-removal variants (Tables I, II);
 #   proc40.md   the same on proc40 (all 10 hands), plus the ablations of the
-#               same checkpoint: K = 1 / 10 Euler steps, static world edges, contact refinement (and, when given,
+#               same checkpoint: K = 1, 2, 5, 10, 20 Euler steps, static world edges, contact refinement (and, when given,
 #               the separately trained direct-regression / no-cross-attention checkpoints).
 # Runs go to $RUNS/<set>/ (not committed); plots next to each report.
 #
@@ -41,6 +41,9 @@ for ckpt in "${DIRECT_CHECKPOINT:-}" "${NO_XATTN_CHECKPOINT:-}"; do
   fi
 done
 run --out "$RUNS/bench40" --method heuristic --hand "$ALL" --objects bench40
+for k in 2 5 20; do  # the rest of the K sweep
+  run --out "$RUNS/proc40" --method graspgraphnet --hand "$BASE" --objects proc40 --opt steps="$k"
+done
 run --out "$RUNS/proc40" --method graspgraphnet --hand "$ALL" --objects proc40 --opt refine=true
 run --out "$RUNS/bench40" --method graspgraphnet --hand "$ALL" --objects bench40 --opt refine=true
 

@@ -179,6 +179,16 @@ def test_ablation_table_compares_each_variant_with_the_default_run(tmp_path: Pat
     assert one[4:] == ["lower", "30"]
 
 
+def test_finger_removal_hands_get_their_own_ablation_table(tmp_path: Path) -> None:
+    make_run(tmp_path, {**per_object("allegro", [5] * 5), **per_object("allegro_wo_f1", [2] * 5)})
+    make_run(tmp_path, {**per_object("allegro", [5] * 5), **per_object("allegro_wo_f1", [4] * 5)},
+             options={"refine": True})
+    tabs = tables_of(tmp_path)
+    assert tabs[ABLATIONS].rows[0][1:5] == ["+0.00 [+0.0, +0.0]", "+0.00 [+0.0, +0.0]", "no clear difference", "50"]
+    removal = tabs["Ablations of ggn (finger removal): difference to ggn [default options]"]
+    assert removal.columns[1] == "allegro_wo_f1" and removal.rows[0][1] == "+20.00 [+20.0, +20.0]"
+
+
 def test_no_ablation_table_without_a_single_default_run(tmp_path: Path) -> None:
     make_run(tmp_path, per_object("allegro", [5] * 5), options={"steps": 1})
     make_run(tmp_path, per_object("allegro", [6] * 5), options={"steps": 10})
