@@ -202,6 +202,13 @@ class HandModel:
             if j is not None and j in self.movable_joint_names:
                 raise HandError(f"{where}: excluded link '{lk}' carries movable joint '{j}'")
 
+    @cached_property
+    def collision_meshes(self) -> dict[str, trimesh.Trimesh]:
+        """Each kept link's collision geometry (visual where it has none) in its link frame;
+        links without geometry are left out. What the simulator collides, for drawing."""
+        meshes = {name: self._collision_mesh(name) for name in self.link_names}
+        return {name: m for name, m in meshes.items() if m is not None}
+
     def _collision_mesh(self, link_name: str) -> trimesh.Trimesh | None:
         """The link's collision geometry (visual if it has none) as one mesh in the link frame."""
         link = self._links_urdf[link_name]

@@ -1,0 +1,99 @@
+"""``ggn-bench render``: draw grasps of a results run (hand posed on the object) to a PNG."""
+
+from __future__ import annotations
+
+import enum
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import pandas as pd
+import typer
+from rich.console import Console
+
+from ggn_bench.errors import GGNError
+from ggn_bench.grasp import GraspBatch
+from ggn_bench.render import GraspPicture, render_grasps
+from ggn_bench.report import success_flags
+from ggn_bench.store import find_runs, load_meta, read_chunks
+
+console = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+class Outcome(str, enum.Enum):
+    any = "any"
+    success = "success"
+    failure = "failure"
+
+
+def select_trials(rows: pd.DataFrame, outcome: Outcome, indices: list[int] | None, count: int) -> pd.DataFrame:
+    """The trials to draw: the given grasp indices, else the first ``count`` with ``outcome``.
+
+    Trials that could not be run (a failure reason, no grasp) are never drawn."""
+    rows = rows[rows["failure"].isna()].sort_values("grasp_index")
+    if indices:
+        missing = sorted(set(indices) - set(rows["grasp_index"]))
+        if missing:
+            raise GGNError(f"grasp index {missing[0]} is not among the trials that ran "
+                           f"(0..{int(rows['grasp_index'].max()) if len(rows) else -1})")
+        return rows.set_index("grasp_index", drop=False).loc[indices]
+    ok = success_flags(rows)
+    keep = {Outcome.any: np.ones(len(rows), bool), Outcome.success: ok, Outcome.failure: ~ok}[outcome]
+    return rows[np.asarray(keep)].head(count)
+
+
+def picture_title(row: pd.Series, ok: bool) -> str:
+    parts = [f"#{int(row['grasp_index'])} {'success' if ok else 'failure'}"]
+    if math.isfinite(row["final_displacement_m"]):
+        parts.append(f"moved {100 * row['final_displacement_m']:.1f} cm")
+    if math.isfinite(row["penetration_mm"]):
+        parts.append(f"pen {row['penetration_mm']:.1f} mm")
+    if row["contact_links"] >= 0:
+        parts.append(f"{int(row['contact_links'])} links touch")
+    return ", ".join(parts)
+
+
+def render_command(
+    run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
+    hand: Annotated[str, typer.Option("--hand", help="Hand of the trials to draw.")],
+    object: Annotated[str, typer.Option("--object", help="Object of the trials to draw, e.g. proc40/mug.")],
+    grasp: Annotated[list[int] | None, typer.Option("--grasp", help="Grasp index to draw (repeatable).")] = None,
+    outcome: Annotated[Outcome, typer.Option("--outcome", help="Without --grasp: which trials.")] = Outcome.any,
+    count: Annotated[int, typer.Option("--count", min=1, max=20, help="Without --grasp: how many.")] = 4,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="PNG to write "
+                                              "(default: <hand>-<object>.png here).")] = None,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run`.")] = None,
+) -> None:
+    """Draw trials of a run: the hand's collision geometry on the object, two views per grasp,
+    green for a success and red for a failure."""
+    from ggn_bench.hands import load_hand
+    from ggn_bench.objects import load_object
+
+    runs = find_runs([run])
+    if len(runs) != 1:
+        raise GGNError(f"{run}: give one run folder (it holds {len(runs)} runs)")
+    meta = load_meta(runs[0])
+    df = read_chunks(runs[0])
+    rows = df[(df["hand"] == hand) & (df["object"] == object)]
+    if rows.empty:
+        have = ", ".join(sorted(f"{h} x {o}" for h, o in df[["hand", "object"]].drop_duplicates().itertuples(index=False))[:6])
+        raise GGNError(f"{runs[0]}: no trials of {hand} on {object} (it has {have or 'no trials'}"
+                       f"{', ...' if df[['hand', 'object']].drop_duplicates().shape[0] > 6 else ''})")
+    chosen = select_trials(rows, outcome, grasp, count)
+    if chosen.empty:
+        raise GGNError(f"{runs[0]}: no {outcome.value} trials of {hand} on {object} to draw")
+    model = load_hand(hand, hand_source)
+    if (rows["hand_hash"] != model.spec.content_hash()).any():
+        console.print(f"warning: {hand} changed since this run (hand hash differs); drawing it as it is now")
+    obj = load_object(object)
+    if (rows["object_hash"] != obj.asset_hash).any():
+        console.print(f"warning: {object} was processed differently for this run (object hash differs)")
+    batch = GraspBatch(hand, np.stack(chosen["palm_pose"].map(np.asarray)), np.stack(chosen["q"].map(np.asarray)))
+    pictures = [GraspPicture(q, T, picture_title(row, bool(ok)), bool(ok))
+                for (_, row), q, T, ok in zip(chosen.iterrows(), batch.q, batch.root_poses(model),
+                                              success_flags(chosen), strict=True)]
+    out = out or Path(f"{hand}-{object.replace('/', '_')}.png")
+    label = meta.method + (f" [{', '.join(f'{k}={v}' for k, v in sorted(meta.options.items()))}]" if meta.options else "")
+    render_grasps(model, obj.mesh, pictures, out, title=f"{label}: {hand} on {object}")
+    console.print(f"wrote {out} ({len(pictures)} grasps)")
