@@ -25,6 +25,7 @@ class Outcome(str, enum.Enum):
     any = "any"
     success = "success"
     failure = "failure"
+    both = "both"  # successes and failures, half each (as far as there are)
 
 
 def select_trials(rows: pd.DataFrame, outcome: Outcome, indices: list[int] | None, count: int) -> pd.DataFrame:
@@ -38,9 +39,13 @@ def select_trials(rows: pd.DataFrame, outcome: Outcome, indices: list[int] | Non
             raise GGNError(f"grasp index {missing[0]} is not among the trials that ran "
                            f"(0..{int(rows['grasp_index'].max()) if len(rows) else -1})")
         return rows.set_index("grasp_index", drop=False).loc[indices]
-    ok = success_flags(rows)
+    ok = np.asarray(success_flags(rows))
+    if outcome is Outcome.both:
+        wins, losses = rows[ok], rows[~ok]
+        n_wins = min(len(wins), max(count - len(losses), (count + 1) // 2))
+        return pd.concat([wins.head(n_wins), losses.head(count - n_wins)])
     keep = {Outcome.any: np.ones(len(rows), bool), Outcome.success: ok, Outcome.failure: ~ok}[outcome]
-    return rows[np.asarray(keep)].head(count)
+    return rows[keep].head(count)
 
 
 def picture_title(row: pd.Series, ok: bool) -> str:

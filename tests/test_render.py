@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 import trimesh
@@ -14,6 +15,7 @@ from ggn_bench.cli import app
 from ggn_bench.errors import GGNError
 from ggn_bench.hands import load_hand
 from ggn_bench.render import GraspPicture, posed_hand_mesh, render_grasps
+from ggn_bench.render_cli import Outcome, select_trials
 from ggn_bench.run import RunConfig, run_benchmark
 from ggn_bench.store import read_chunks
 
@@ -55,6 +57,19 @@ def test_render_writes_the_same_png_for_the_same_grasps(allegro, tmp_path: Path)
     assert render_grasps(allegro, obj, grasps[:1], tmp_path / "c.png").read_bytes() != a.read_bytes()
     with pytest.raises(GGNError, match="no grasps"):
         render_grasps(allegro, obj, [], tmp_path / "d.png")
+
+
+def test_trial_selection() -> None:
+    rows = pd.DataFrame({"grasp_index": [3, 0, 1, 2, 4, 5], "success": [True, False, True, False, False, True],
+                         "failure": [None, None, None, "generator raised", None, None]})
+    def picked(outcome, count=2, indices=None):
+        return select_trials(rows, outcome, indices, count)["grasp_index"].tolist()
+    assert picked(Outcome.any, 3) == [0, 1, 3]  # in grasp order
+    assert picked(Outcome.success, 5) == [1, 3, 5] and picked(Outcome.failure, 5) == [0, 4]  # 2 never ran
+    assert picked(Outcome.both, 2) == [1, 0] and picked(Outcome.both, 5) == [1, 3, 5, 0, 4]
+    assert picked(Outcome.failure, indices=[5, 0]) == [5, 0]
+    with pytest.raises(GGNError, match="grasp index 2 is not among the trials that ran"):
+        picked(Outcome.any, indices=[2])
 
 
 def test_render_command_draws_trials_of_a_run(tmp_path: Path) -> None:
