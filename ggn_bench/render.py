@@ -72,7 +72,7 @@ def _draw(ax, obj_mesh: trimesh.Trimesh, hand_mesh: trimesh.Trimesh, rgb, direct
     light = direction / np.linalg.norm(direction)
     tris = np.concatenate([obj_mesh.triangles, hand_mesh.triangles])
     colours = np.concatenate([_shaded(obj_mesh, OBJECT_RGB, light), _shaded(hand_mesh, rgb, light)])
-    ax.add_collection3d(Poly3DCollection(tris, facecolors=colours, edgecolors="none", linewidths=0))
+    ax.add_collection3d(Poly3DCollection(tris, facecolors=colours, edgecolors=colours, linewidths=0.3))
     # frame the object and the part of the hand near it (a forearm can reach far)
     lo, hi = obj_mesh.bounds
     centre, half = (lo + hi) / 2, 0.75 * float(np.max(hi - lo))
