@@ -59,6 +59,13 @@ def picture_title(row: pd.Series, ok: bool) -> str:
     return ", ".join(parts)
 
 
+def _some_pairs(df: pd.DataFrame, most: int = 6) -> str:
+    pairs = sorted(f"{h} x {o}" for h, o in df[["hand", "object"]].drop_duplicates().itertuples(index=False))
+    if not pairs:
+        return "no trials"
+    return ", ".join(pairs[:most]) + (f", ... ({len(pairs)} pairs)" if len(pairs) > most else "")
+
+
 def render_command(
     run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
     hand: Annotated[str, typer.Option("--hand", help="Hand of the trials to draw.")],
@@ -82,9 +89,7 @@ def render_command(
     df = read_chunks(runs[0])
     rows = df[(df["hand"] == hand) & (df["object"] == object)]
     if rows.empty:
-        have = ", ".join(sorted(f"{h} x {o}" for h, o in df[["hand", "object"]].drop_duplicates().itertuples(index=False))[:6])
-        raise GGNError(f"{runs[0]}: no trials of {hand} on {object} (it has {have or 'no trials'}"
-                       f"{', ...' if df[['hand', 'object']].drop_duplicates().shape[0] > 6 else ''})")
+        raise GGNError(f"{runs[0]}: no trials of {hand} on {object} (it has {_some_pairs(df)})")
     chosen = select_trials(rows, outcome, grasp, count)
     if chosen.empty:
         raise GGNError(f"{runs[0]}: no {outcome.value} trials of {hand} on {object} to draw")
