@@ -18,14 +18,16 @@ def make_config(data: list[str], hands: str, out: Path, steps: int, objects_per_
                 lr: float, seed: int, bf16: bool, max_minutes: float | None, device: str, threads: int,
                 checkpoint_every: int, no_cross_attention: bool, no_world_edges: bool,
                 direct_regression: bool, log_every: int = 10, cone_deg: float = 30.0,
-                init_from: Path | None = None, val_objects: int = 0) -> TrainConfig:
+                init_from: Path | None = None, val_objects: int = 0, rollout_fraction: float = 0.0,
+                rollout_steps: int = 3) -> TrainConfig:
     model = ModelConfig(cross_attention=not no_cross_attention, world_edges=not no_world_edges,
                         direct_regression=direct_regression)
     return TrainConfig(data=tuple(data), hands=tuple(h.strip() for h in hands.split(",") if h.strip()), out=str(out),
                        steps=steps, objects_per_batch=objects_per_batch, grasps_per_object=grasps_per_object, lr=lr,
                        seed=seed, bf16=bf16, max_minutes=max_minutes, device=device, threads=threads,
                        checkpoint_every=checkpoint_every, log_every=log_every, cone_deg=cone_deg,
-                       init_from=str(init_from) if init_from else None, val_objects=val_objects, model=model)
+                       init_from=str(init_from) if init_from else None, val_objects=val_objects,
+                       rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, model=model)
 
 
 def train(cfg: TrainConfig, resume: bool, ship: Path | None = None) -> None:
@@ -75,10 +77,15 @@ def graspgraphnet_cmd(
         "Hold out this many objects: validation loss at every checkpoint, best model in OUT/best.pt."))] = 0,
     init_from: Annotated[Path | None, typer.Option("--init-from", help=(
         "Warm start from this checkpoint's weights (same model config; fresh optimiser and schedule)."))] = None,
+    rollout_fraction: Annotated[float, typer.Option("--rollout-fraction", min=0.0, max=1.0, help=(
+        "Not in the paper: this share of samples starts from the model's own Euler states "
+        "(see --rollout-steps) and learns to reach x1 from there."))] = 0.0,
+    rollout_steps: Annotated[int, typer.Option("--rollout-steps", min=2, help=(
+        "Euler steps of the sampler whose states --rollout-fraction trains on."))] = 3,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
     cfg = make_config(data or ["data/train"], hands, out, steps, objects_per_batch, grasps_per_object, lr, seed, bf16,
                       max_minutes, device, threads, checkpoint_every, no_cross_attention, no_world_edges,
-                      direct_regression, log_every, cone_deg, init_from, val_objects)
+                      direct_regression, log_every, cone_deg, init_from, val_objects, rollout_fraction, rollout_steps)
     train(cfg, resume, ship)

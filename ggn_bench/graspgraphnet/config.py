@@ -83,6 +83,11 @@ class TrainConfig:
     threads: int = 1
     val_objects: int = 0  # objects held out (all their grasps): validation loss and best.pt
     init_from: str | None = None  # warm start: this checkpoint's weights, fresh optimiser and schedule
+    # Not in the paper (0 = its recipe): this share of each batch starts where the model's own
+    # ``rollout_steps``-step Euler path is at one of the sampler's grid times, and learns the
+    # velocity that reaches x1 from there (the states the sampler visits, not the straight line).
+    rollout_fraction: float = 0.0
+    rollout_steps: int = 3
     model: ModelConfig = field(default_factory=ModelConfig)
 
     def to_dict(self) -> dict[str, Any]:

@@ -94,14 +94,18 @@ def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[t
     return FlowPairs(torch.cat(x0s).float(), torch.cat(x1s).float(), torch.cat(ids))
 
 
-def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
-                       pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
-                       fixed_t: float | None = None) -> dict[str, torch.Tensor]:
-    """MSE(v_palm) + lambda_q MSE(v_q) at x_t = (1 - t) x0 + t x1, t ~ U(0, 1); the
-    direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0).
+def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
+                    pairs: FlowPairs, gen: torch.Generator, fixed_t: float | None = None,
+                    rollout_fraction: float = 0.0, rollout_steps: int = 3,
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(t, x_t, target velocity) of a batch: x_t = (1 - t) x0 + t x1 with target x1 - x0,
+    t ~ U(0, 1) (0 for direct regression, ``fixed_t`` when given).
 
-    ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
-    is worse)."""
+    ``rollout_fraction`` (not in the paper) replaces that share of the samples by the state x_k
+    the model's own ``rollout_steps``-step Euler path reaches after k = 1 .. steps - 1 steps,
+    at t = k / steps, with target (x1 - x_k) / (1 - t): the velocity that reaches x1 from where
+    the sampler actually is. With 0 no extra random numbers are drawn, so the published recipe
+    trains exactly as before."""
     x0, x1 = pairs.x0, pairs.x1
     B = x0.shape[0]
     if fixed_t is not None:
@@ -112,13 +116,49 @@ def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, o
         t = torch.rand(B, generator=gen).to(x0.device)
     xt = (1 - t[:, None]) * x0 + t[:, None] * x1
     target = x1 - x0
-    v = model(hg, hctx, obj, pairs.sample_obj.to(x0.device), xt, t).float()
+    if rollout_fraction > 0 and fixed_t is None and not model.cfg.direct_regression and rollout_steps > 1:
+        on = (torch.rand(B, generator=gen) < rollout_fraction).to(x0.device)
+        k = torch.randint(1, rollout_steps, (B,), generator=gen).to(x0.device)
+        idx = on.nonzero()[:, 0]
+        if len(idx):
+            sample_obj = pairs.sample_obj.to(x0.device)[idx]
+            xk = rollout_states(model, hg, hctx, obj, sample_obj, x0[idx], k[idx], rollout_steps)
+            t[idx] = k[idx].to(t.dtype) / rollout_steps
+            xt[idx] = xk.to(xt.dtype)
+            target[idx] = (x1[idx] - xt[idx]) / (1 - t[idx, None])
+    return t, xt, target
+
+
+def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
+                       pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
+                       fixed_t: float | None = None, rollout_fraction: float = 0.0,
+                       rollout_steps: int = 3) -> dict[str, torch.Tensor]:
+    """MSE(v_palm) + lambda_q MSE(v_q) at the states of :func:`training_states`.
+
+    ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
+    is worse); the direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
+    t, xt, target = training_states(model, hg, hctx, obj, pairs, gen, fixed_t, rollout_fraction, rollout_steps)
+    v = model(hg, hctx, obj, pairs.sample_obj.to(xt.device), xt, t).float()
     loss_palm = ((v[:, :PALM_DIM] - target[:, :PALM_DIM]) ** 2).mean()
     loss_q = ((v[:, PALM_DIM:] - target[:, PALM_DIM:]) ** 2).mean()
     return {"loss": loss_palm + lambda_q * loss_q, "loss_palm": loss_palm, "loss_q": loss_q}
 
 
 # ---- sampling -----------------------------------------------------------------------------------------
+@torch.no_grad()
+def rollout_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
+                   sample_obj: torch.Tensor, x0: torch.Tensor, steps_taken: torch.Tensor, steps: int) -> torch.Tensor:
+    """Per sample, the state after ``steps_taken[i]`` of the ``steps`` Euler steps
+    :func:`integrate` takes from ``x0[i]`` (0 gives x0)."""
+    B = x0.shape[0]
+    x, out = x0, x0.clone()
+    for k in range(int(steps_taken.max()) if B else 0):
+        x = x + (1.0 / steps) * model(hg, hctx, obj, sample_obj, x, x.new_full((B,), k / steps)).float()
+        done = steps_taken == k + 1
+        out[done] = x[done]
+    return out
+
+
 @torch.no_grad()
 def integrate(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext, sample_obj: torch.Tensor,
               x0: torch.Tensor, steps: int = 3, static_world_edges: bool = False) -> torch.Tensor:

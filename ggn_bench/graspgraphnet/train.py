@@ -182,7 +182,10 @@ class Trainer:
         with torch.autocast(device_type=self.device.type, dtype=torch.bfloat16, enabled=cfg.bf16):
             octx = self.model.encode_objects(ob)
             hctx = self.model.hand_context(hg)
-            losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t)
+            # validation keeps the straight-line objective, so runs with and without rollouts compare
+            rollout = cfg.rollout_fraction if self.model.training else 0.0
+            losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t,
+                                        rollout, cfg.rollout_steps)
         return losses, fp.x0.shape[0]
 
     def train_step(self) -> dict[str, float]:

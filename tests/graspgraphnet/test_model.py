@@ -7,7 +7,13 @@ import torch
 
 from ggn_bench.geometry import pose_to_matrix
 from ggn_bench.graspgraphnet.config import ModelConfig
-from ggn_bench.graspgraphnet.flow import integrate, start_palms
+from ggn_bench.graspgraphnet.flow import (
+    FlowPairs,
+    integrate,
+    rollout_states,
+    start_palms,
+    training_states,
+)
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch
 from ggn_bench.graspgraphnet.model import (
@@ -133,3 +139,36 @@ def test_hierarchy_cache_is_deterministic(objects, tmp_path, monkeypatch):
     assert [s.shape[0] for s in a.sample] == list(cfg.levels)
     for x, y in zip(a.knn + a.group + a.sample, b.knn + b.group + b.sample):
         assert (x == y).all()
+
+
+def test_rollout_states_are_the_samplers_partial_paths(model, objects, hands):
+    hg, hctx, octx, so, x0 = _inputs(model, hands["allegro"], objects["sphere"], n=4)
+    full = integrate(model, hg, hctx, octx, so, x0, steps=3)
+    taken = torch.tensor([0, 3, 1, 3])
+    xs = rollout_states(model, hg, hctx, octx, so, x0, taken, steps=3)
+    assert torch.equal(xs[0], x0[0]) and torch.allclose(xs[[1, 3]], full[[1, 3]], atol=1e-6)
+    one = x0[2:3] + model(hg, hctx, octx, so[2:3], x0[2:3], torch.zeros(1)).float() / 3
+    assert torch.allclose(xs[2:3], one, atol=1e-6)
+
+
+def test_rollout_training_states_aim_at_x1_from_the_samplers_state(model, objects, hands):
+    hg, hctx, octx, so, x0 = _inputs(model, hands["allegro"], objects["sphere"], n=64)
+    x1 = x0 + torch.randn(x0.shape, generator=torch.Generator().manual_seed(1)) * 0.3
+    pairs = FlowPairs(x0, x1, so)
+    # the published objective: on the straight line, target x1 - x0, and rollouts off draw nothing extra
+    t, xt, target = training_states(model, hg, hctx, octx, pairs, torch.Generator().manual_seed(0))
+    t_off, _, _ = training_states(model, hg, hctx, octx, pairs, torch.Generator().manual_seed(0), rollout_fraction=0.0)
+    assert torch.equal(t, t_off) and torch.allclose(xt, (1 - t[:, None]) * x0 + t[:, None] * x1)
+    assert torch.allclose(target, x1 - x0)
+    # all rollouts: grid times 1/3 and 2/3, states on the sampler's path, targets that land on x1
+    t, xt, target = training_states(model, hg, hctx, octx, pairs, torch.Generator().manual_seed(0),
+                                    rollout_fraction=1.0, rollout_steps=3)
+    k = torch.round(t * 3).long()
+    assert set(k.tolist()) == {1, 2} and torch.allclose(t, k / 3)
+    assert torch.allclose(xt, rollout_states(model, hg, hctx, octx, so, x0, k, 3), atol=1e-6)
+    assert torch.allclose(xt + (1 - t[:, None]) * target, x1, atol=1e-5)
+    assert not torch.allclose(xt, (1 - t[:, None]) * x0 + t[:, None] * x1, atol=1e-3)  # an untrained model is off the line
+    # half: some of each
+    t, _, _ = training_states(model, hg, hctx, octx, pairs, torch.Generator().manual_seed(0), rollout_fraction=0.5)
+    on_grid = torch.isclose(t * 3, torch.round(t * 3), atol=1e-6) & (t > 0.1)
+    assert 10 < int(on_grid.sum()) < 54

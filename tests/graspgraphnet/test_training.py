@@ -38,6 +38,23 @@ def test_tiny_training_lowers_the_loss(tmp_path, tiny_set, hands):
     assert (tmp_path / "model.pt").is_file() and (tmp_path / "last.pt").is_file()
 
 
+def test_tiny_training_on_rollout_states_lowers_the_loss_and_is_deterministic(tmp_path, tiny_set, hands):
+    cfg = dataclasses.replace(tiny_config(tmp_path / "a", steps=30, hands=("barrett",)), rollout_fraction=0.5)
+    tr = Trainer(cfg, tiny_set, hands)
+    before = _eval_loss(tr)  # the straight-line objective (eval mode draws no rollouts)
+    tr.run()
+    assert _eval_loss(tr) < 0.7 * before
+    again = Trainer(dataclasses.replace(cfg, out=str(tmp_path / "b")), tiny_set, hands)
+    again.run(until=3)
+    first = Trainer(dataclasses.replace(cfg, out=str(tmp_path / "c")), tiny_set, hands)
+    first.run(until=3)
+    plain = Trainer(dataclasses.replace(cfg, out=str(tmp_path / "d"), rollout_fraction=0.0), tiny_set, hands)
+    plain.run(until=3)
+    weights = [dict(m.model.state_dict()) for m in (again, first, plain)]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert any(not torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
+
+
 def test_training_is_deterministic_and_resumes_exactly(tmp_path, tiny_set, hands):
     full = Trainer(tiny_config(tmp_path / "a", steps=4), tiny_set, hands)
     full.run()
