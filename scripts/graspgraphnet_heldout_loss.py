@@ -13,6 +13,9 @@ time (where along the path a model is worse; direct regression is only meaningfu
     python scripts/graspgraphnet_heldout_loss.py --data data/train --data data/train-s1 \
         --data data/train-shadow-s1 --val-objects 8 --t 0,0.333,0.667 \
         runs/ggn-v2/best.pt runs/ggn-v2-direct/best.pt
+
+``--endpoint-steps 1,3,10`` (with ``--val-objects``) also scores where the sampler ends:
+the mean squared error between K Euler steps from x0 and x1, palm and joints.
 """
 
 from __future__ import annotations
@@ -37,6 +40,9 @@ def main() -> None:
     ap.add_argument("--val-objects", type=int, default=0,
                     help="score the objects a run with this --val-objects (and --seed) held out")
     ap.add_argument("--t", default="", help="comma-separated flow times (default: t ~ U(0, 1))")
+    ap.add_argument("--endpoint-steps", default="",
+                    help="with --val-objects: comma-separated K; also print the mean squared error between "
+                         "where K Euler steps from x0 end and x1")
     args = ap.parse_args()
     times = [float(t) for t in args.t.split(",")] if args.t else [None]
     torch.set_num_threads(1)
@@ -60,6 +66,12 @@ def main() -> None:
                 mean = {k: np.mean([float(r[k]) for r in rows]) for k in ("loss", "loss_palm", "loss_q")}
             label = "U(0,1)" if t is None else f"{t:.3f}"
             print(f"{path:40s} {label:>6s} {mean['loss']:8.4f} {mean['loss_palm']:8.4f} {mean['loss_q']:8.4f}")
+        for k in (int(k) for k in args.endpoint_steps.split(",") if k):
+            if not args.val_objects:
+                raise SystemExit("--endpoint-steps needs --val-objects")
+            err = trainer.validation_endpoint_error(k)
+            print(f"{path:40s} {'K=' + str(k):>6s} endpoint {err['val_endpoint_palm'] + err['val_endpoint_q']:8.4f} "
+                  f"{err['val_endpoint_palm']:8.4f} {err['val_endpoint_q']:8.4f}")
 
 
 if __name__ == "__main__":

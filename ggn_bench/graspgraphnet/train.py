@@ -23,10 +23,10 @@ from ggn_bench.errors import GGNError
 from ggn_bench.graspgraphnet.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from ggn_bench.graspgraphnet.config import TrainConfig
 from ggn_bench.graspgraphnet.data import TrainingSet, read_grasps
-from ggn_bench.graspgraphnet.flow import flow_matching_loss, make_pairs
+from ggn_bench.graspgraphnet.flow import flow_matching_loss, integrate, make_pairs
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch
-from ggn_bench.graspgraphnet.model import GraspGraphNet
+from ggn_bench.graspgraphnet.model import PALM_DIM, GraspGraphNet
 
 # settings that may change between the sessions of one resumed run
 RESUME_FREE = {"out", "max_minutes", "device", "threads", "checkpoint_every", "log_every", "data"}
@@ -168,17 +168,40 @@ class Trainer:
         self.model.train()
         return {f"val_{k}": float(np.mean([r[k] for r in rows])) for k in ("loss", "loss_palm", "loss_q")} if rows else {}
 
-    def _loss(self, hand: str, pairs: list, rng: np.random.Generator,
-              gen: torch.Generator, fixed_t: float | None = None) -> tuple[dict[str, torch.Tensor], int]:
+    @torch.no_grad()
+    def validation_endpoint_error(self, steps: int) -> dict[str, float]:
+        """Mean squared error between where ``steps`` Euler steps from x0 end and x1, over the
+        held-out pairs of :meth:`validation_loss` (same draws): what the sampler is judged on."""
+        self.model.eval()
+        rows = []
+        for i, hand in enumerate(h for h in self.train_hands if self.val_pairs.get(h)):
+            rng = np.random.default_rng(step_seed(self.cfg.seed + 2, i))
+            gen = torch.Generator().manual_seed(step_seed(self.cfg.seed + 3, i))
+            hg, fp, ob = self._batch(hand, self.val_pairs[hand], rng, gen)
+            with torch.autocast(device_type=self.device.type, dtype=torch.bfloat16, enabled=self.cfg.bf16):
+                x = integrate(self.model, hg, self.model.hand_context(hg), self.model.encode_objects(ob),
+                              fp.sample_obj, fp.x0, steps)
+            err = (x.float() - fp.x1) ** 2
+            rows.append({"palm": float(err[:, :PALM_DIM].mean()), "q": float(err[:, PALM_DIM:].mean())})
+        self.model.train()
+        return {f"val_endpoint_{k}": float(np.mean([r[k] for r in rows])) for k in ("palm", "q")} if rows else {}
+
+    def _batch(self, hand: str, pairs: list, rng: np.random.Generator, gen: torch.Generator):
+        """(hand graph, flow pairs, object batch) of one step: the objects and x0 / x1 draws."""
         cfg = self.cfg
         k = min(cfg.objects_per_batch, len(pairs))
         chosen = [pairs[i] for i in rng.choice(len(pairs), size=k, replace=False)]
-        hg = self.graphs[hand]
         fp = make_pairs(self.graphs_cpu[hand], [self.points[p.object] for p in chosen], [(p.palm_T, p.q) for p in chosen],
                         cfg.grasps_per_object, gen, cfg.model.translation_scale, cfg.cone_deg,
                         tuple(cfg.standoff), cfg.rotation_cost)
         fp.x0, fp.x1, fp.sample_obj = fp.x0.to(self.device), fp.x1.to(self.device), fp.sample_obj.to(self.device)
         ob = object_batch([self.data.objects[p.object] for p in chosen], self.hier, cfg.model.translation_scale, self.device)
+        return self.graphs[hand], fp, ob
+
+    def _loss(self, hand: str, pairs: list, rng: np.random.Generator,
+              gen: torch.Generator, fixed_t: float | None = None) -> tuple[dict[str, torch.Tensor], int]:
+        cfg = self.cfg
+        hg, fp, ob = self._batch(hand, pairs, rng, gen)
         with torch.autocast(device_type=self.device.type, dtype=torch.bfloat16, enabled=cfg.bf16):
             octx = self.model.encode_objects(ob)
             hctx = self.model.hand_context(hg)

@@ -149,6 +149,17 @@ def test_loss_at_a_fixed_flow_time(tmp_path, tiny_set, hands):
     assert len(set(at)) == 3 and all(np.isfinite(at))
 
 
+def test_endpoint_error_on_held_out_objects(tmp_path, tiny_set, hands):
+    cfg = dataclasses.replace(tiny_config(tmp_path / "e", steps=1, hands=("barrett",)), val_objects=1)
+    flow = Trainer(cfg, tiny_set, hands)
+    k1, k3 = flow.validation_endpoint_error(1), flow.validation_endpoint_error(3)
+    assert set(k3) == {"val_endpoint_palm", "val_endpoint_q"} and all(np.isfinite(list(k3.values())))
+    assert k3 == flow.validation_endpoint_error(3) and k1 != k3  # same draws; the path depends on K
+    direct = Trainer(dataclasses.replace(cfg, out=str(tmp_path / "g"),
+                                         model=dataclasses.replace(cfg.model, direct_regression=True)), tiny_set, hands)
+    assert direct.validation_endpoint_error(1) == direct.validation_endpoint_error(10)  # one pass whatever K
+
+
 def test_no_held_out_objects_changes_nothing(tmp_path, tiny_set, hands):
     a = Trainer(tiny_config(tmp_path / "a", steps=3), tiny_set, hands)
     a.run()
