@@ -27,6 +27,7 @@ import torch
 
 from ggn_bench.graspgraphnet.checkpoint import read_checkpoint
 from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
+from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.graspgraphnet.train import Trainer
 
 
@@ -53,8 +54,10 @@ def main() -> None:
         cfg = TrainConfig(data=tuple(args.data), hands=tuple(args.hands.split(",")), out="/tmp/ggn-heldout",
                           seed=args.seed, val_objects=args.val_objects,
                           model=ModelConfig.from_dict(doc["model_config"]))
-        if trainer is None:  # the data and hands are loaded once; only the weights change
+        if trainer is None:  # the data and hands are loaded once; only the network changes
             trainer = Trainer(cfg)
+        if trainer.model.cfg != cfg.model:  # e.g. direct regression: integrate() reads the model's config
+            trainer.cfg, trainer.model = cfg, GraspGraphNet(cfg.model).to(trainer.device)
         trainer.model.load_state_dict(doc["model"])
         trainer.model.eval()
         for t in times:
