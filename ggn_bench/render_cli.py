@@ -15,8 +15,8 @@ from rich.console import Console
 from ggn_bench.errors import GGNError
 from ggn_bench.grasp import GraspBatch
 from ggn_bench.render import GraspPicture, render_grasps
-from ggn_bench.report import success_flags
-from ggn_bench.store import find_runs, load_meta, read_chunks
+from ggn_bench.report import options_text, success_flags
+from ggn_bench.store import RunMeta, find_runs, load_meta, read_chunks
 
 console = Console(stderr=True, highlight=False, soft_wrap=True)
 
@@ -57,6 +57,12 @@ def picture_title(row: pd.Series, ok: bool) -> str:
     if row["contact_links"] >= 0:
         parts.append(f"{int(row['contact_links'])} links touch")
     return ", ".join(parts)
+
+
+def figure_title(meta: RunMeta, hand: str, obj: str) -> str:
+    """The run's method and options as the report labels them, then the pair drawn."""
+    label = meta.method + (f" [{options_text(meta.options)}]" if meta.options else "")
+    return f"{label}: {hand} on {obj}"
 
 
 def _some_pairs(df: pd.DataFrame, most: int = 6) -> str:
@@ -104,6 +110,5 @@ def render_command(
                 for (_, row), q, T, ok in zip(chosen.iterrows(), batch.q, batch.root_poses(model),
                                               success_flags(chosen), strict=True)]
     out = out or Path(f"{hand}-{object.replace('/', '_')}.png")
-    label = meta.method + (f" [{', '.join(f'{k}={v}' for k, v in sorted(meta.options.items()))}]" if meta.options else "")
-    render_grasps(model, obj.mesh, pictures, out, title=f"{label}: {hand} on {object}")
+    render_grasps(model, obj.mesh, pictures, out, title=figure_title(meta, hand, object))
     console.print(f"wrote {out} ({len(pictures)} grasps)")

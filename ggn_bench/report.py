@@ -73,14 +73,15 @@ def hand_sort_key(hand: str) -> tuple[int, str, int, int, str]:
     return (rank, base, 1 if suffix else 0, int(finger.group(1)) if finger else -1, suffix)
 
 
-def _options_text(options: Mapping[str, object]) -> str:
+def options_text(options: Mapping[str, object]) -> str:
+    """A run's generator options as one line, ``key=json`` sorted by key ("" for none)."""
     return ", ".join(f"{k}={json.dumps(v, sort_keys=True)}" for k, v in sorted(options.items()))
 
 
 # What tells apart two runs of one method, in the order it is shown in their labels.
 _DISTINGUISHERS: tuple[Callable[[RunMeta], str], ...] = (
     lambda m: m.method_version,
-    lambda m: _options_text(m.options) or "default options",
+    lambda m: options_text(m.options) or "default options",
     lambda m: f"seed {m.seed}",
     lambda m: f"{m.grasps} grasps",
     lambda m: f"protocol {m.protocol_hash}",

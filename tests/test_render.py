@@ -15,9 +15,9 @@ from ggn_bench.cli import app
 from ggn_bench.errors import GGNError
 from ggn_bench.hands import load_hand
 from ggn_bench.render import GraspPicture, posed_hand_mesh, render_grasps
-from ggn_bench.render_cli import Outcome, select_trials
+from ggn_bench.render_cli import Outcome, figure_title, select_trials
 from ggn_bench.run import RunConfig, run_benchmark
-from ggn_bench.store import read_chunks
+from ggn_bench.store import RunMeta, read_chunks
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +70,14 @@ def test_trial_selection() -> None:
     assert picked(Outcome.failure, indices=[5, 0]) == [5, 0]
     with pytest.raises(GGNError, match="grasp index 2 is not among the trials that ran"):
         picked(Outcome.any, indices=[2])
+
+
+def test_figure_title_labels_options_as_the_report_does() -> None:
+    meta = RunMeta("graspgraphnet", "2", {"steps": 10, "refine": True}, {}, "p", 0, 100)
+    assert figure_title(meta, "allegro", "proc40/mug") == \
+        "graspgraphnet [refine=true, steps=10]: allegro on proc40/mug"
+    plain = RunMeta("heuristic", "1", {}, {}, "p", 0, 100)
+    assert figure_title(plain, "barrett", "proc40/mug") == "heuristic: barrett on proc40/mug"
 
 
 def test_render_command_draws_trials_of_a_run(tmp_path: Path) -> None:
