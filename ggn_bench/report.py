@@ -220,9 +220,27 @@ def success_table(tr: pd.DataFrame, hands: list[str], title: str, *, timing: boo
     notes = ["Cells: success rate in % (successes/trials). Avg: mean of the per-hand rates."]
     if partial:
         notes.append("Avg is over the hands a method was run on; '-' marks hands it was not run on.")
+    notes += coverage_notes(tr, hands)
     if timing:
         notes.append("ms/grasp: generation time per grasp, mean over (hand, object) pairs.")
     return Table(title, columns, rows, notes)
+
+
+def coverage_notes(tr: pd.DataFrame, hands: list[str], most: int = 4) -> list[str]:
+    """A warning when rows of one column cover different objects (a run still going, or one
+    made with ``--objects`` of its own): their rates are then not like for like."""
+    objects = tr.groupby(["hand", "label"])["object"].nunique()
+    short = []
+    for hand in hands:
+        if hand not in objects.index.get_level_values("hand"):
+            continue
+        per_label = objects.loc[hand]
+        short += [f"{label} has {n} of {per_label.max()} objects on {hand}"
+                  for label, n in per_label.items() if n < per_label.max()]
+    if not short:
+        return []
+    listed = "; ".join(short[:most]) + (f"; and {len(short) - most} more" if len(short) > most else "")
+    return [f"Not like for like: {listed}. The ablation tables compare on shared pairs only."]
 
 
 def _ms_per_grasp(tr: pd.DataFrame) -> float:

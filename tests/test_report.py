@@ -119,6 +119,18 @@ def test_average_is_mean_of_hand_rates_not_pooled(tmp_path: Path) -> None:
     assert row[1:4] == ["90.00 (9/10)", "25.00 (10/40)", "57.50"]  # pooled would be 38.00
 
 
+def test_runs_covering_different_objects_are_flagged(tmp_path: Path) -> None:
+    full = tables_of(make_run(tmp_path / "one", per_object("allegro", [8] * 5)))["Success rate per hand"]
+    assert not any("like for like" in n for n in full.notes)
+    make_run(tmp_path / "two", per_object("allegro", [8] * 5))
+    make_run(tmp_path / "two", {**per_object("allegro", [0, 0], objects=FIVE[:2]), **per_object("shadow", [1] * 5)},
+             options={"steps": 1})
+    notes = tables_of(tmp_path / "two")["Success rate per hand"].notes
+    assert [n for n in notes if "like for like" in n] == [
+        "Not like for like: ggn [steps=1] has 2 of 5 objects on allegro. "
+        "The ablation tables compare on shared pairs only."]
+
+
 def test_failures_count_as_failures(tmp_path: Path) -> None:
     fails = {("allegro", o): 1 for o in FIVE}
     run = make_run(tmp_path, per_object("allegro", [8] * 5), failures=fails, failed_success=True)
