@@ -96,6 +96,24 @@ def test_results_identical_across_runs(cylinder):
     assert a.squeeze_displacement_m == b.squeeze_displacement_m
 
 
+@pytest.mark.parametrize("name", ["allegro", "barrett"])  # barrett: mimic joints
+def test_a_trial_does_not_depend_on_the_trials_before_it(cylinder, name):
+    """The evaluator reuses its parsed hand across scenes: each grasp's outcome must be the
+    same whether it runs first, after other grasps, or in an evaluator of its own."""
+    hand = load_hand(name)
+    palms = np.stack([side_palm(0.03 + 0.004), side_palm(0.03 + 0.012), side_palm(0.03 + 0.002)])
+    qs = close_until_contact(hand, part_planes(cylinder.convex_parts), palms)
+    qs[1] = hand.open_q
+    roots = hand.root_pose_from_palm(torch.as_tensor(palms)).numpy()
+    together = GraspEvaluator(hand, cylinder).run(qs, roots)
+    reverse = GraspEvaluator(hand, cylinder).run(qs[::-1].copy(), roots[::-1].copy())[::-1]
+    alone = [GraspEvaluator(hand, cylinder).run(qs[i:i + 1], roots[i:i + 1])[0] for i in range(3)]
+    key = [(r.success, r.final_displacement_m, r.squeeze_displacement_m, r.contact_links) for r in together]
+    assert key == [(r.success, r.final_displacement_m, r.squeeze_displacement_m, r.contact_links) for r in reverse]
+    assert key == [(r.success, r.final_displacement_m, r.squeeze_displacement_m, r.contact_links) for r in alone]
+    assert len({k[1] for k in key}) == 3  # three different trials, not one repeated
+
+
 def test_squeeze_closes_towards_object():
     """Squeeze targets move every non-abduction joint towards the object and leave abduction alone."""
     hand = load_hand("allegro")

@@ -3,7 +3,7 @@
 One fresh PhysX scene per trial, so a trial's outcome depends only on its grasp (never on
 the trials before it): results are identical across runs, chunk orders and worker counts.
 The parsed hand (a physics-only URDF copy, since parsing visuals needs a render device) is
-reused across trials; building a scene costs about a millisecond.
+reused across trials, so a trial's scene costs a few milliseconds, not the 20 ms of a parse.
 
 Facts of SAPIEN 3.0.x this relies on: ``get_active_joints()`` is not in URDF order (joints are
 mapped by name); forces from ``add_force_torque`` are cleared after every ``scene.step()``
@@ -79,8 +79,12 @@ def _configure(protocol: Protocol) -> None:
     px.set_default_material(protocol.friction, protocol.friction, protocol.restitution)
 
 
-def build_hand_articulation(scene, urdf: str | Path, protocol: Protocol):
-    """The hand as a fixed-root articulation (physics only) in ``scene``."""
+def hand_articulation_builder(scene, urdf: str | Path, protocol: Protocol):
+    """The parsed hand (physics only, fixed root) as a SAPIEN articulation builder.
+
+    Parsing the URDF costs about 20 ms, ten times the rest of a scene; a builder can build
+    into any later scene (``builder.set_scene(scene).build()``), so an evaluator parses once.
+    """
     loader = scene.create_urdf_loader()
     loader.fix_root_link = True
     loader.set_material(protocol.friction, protocol.friction, protocol.restitution)
@@ -90,7 +94,12 @@ def build_hand_articulation(scene, urdf: str | Path, protocol: Protocol):
         lb.visual_records = []
         if not protocol.self_collision:  # one shared group bit: links of the hand ignore each other
             lb.collision_groups[2] |= 1 << 30
-    return builder.build()
+    return builder
+
+
+def build_hand_articulation(scene, urdf: str | Path, protocol: Protocol):
+    """The hand as a fixed-root articulation (physics only) in ``scene``."""
+    return hand_articulation_builder(scene, urdf, protocol).build()
 
 
 def new_scene(protocol: Protocol):
@@ -112,6 +121,7 @@ class GraspEvaluator:
         self._parts = [np.asarray(p.vertices, dtype=np.float32) for p in obj.convex_parts]
         self._planes = part_planes(list(obj.convex_parts))
         self._efforts = self._urdf_efforts()
+        self._hand_builder = None  # parsed on the first trial, then reused for every scene
 
     def _urdf_efforts(self) -> dict[str, float]:
         tree = read_urdf_tree(self.hand.urdf_path, check_meshes=False)
@@ -127,7 +137,9 @@ class GraspEvaluator:
         scene = new_scene(p)
         material = sapien.physx.PhysxMaterial(p.friction, p.friction, p.restitution)
 
-        robot = build_hand_articulation(scene, self._urdf, p)
+        if self._hand_builder is None:
+            self._hand_builder = hand_articulation_builder(scene, self._urdf, p)
+        robot = self._hand_builder.set_scene(scene).build()
         robot.set_root_pose(sapien.Pose(root_T.astype(np.float32)))
 
         entity = sapien.Entity()
