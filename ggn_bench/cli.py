@@ -36,6 +36,7 @@ COMMANDS: dict[str, str] = {
     "methods": "ggn_bench.run_cli:methods_command",
     "report": "ggn_bench.report_cli:report_command",
     "check": "ggn_bench.report_cli:check_command",
+    "verify": "ggn_bench.report_cli:verify_command",
     "render": "ggn_bench.render_cli:render_command",
 }
 

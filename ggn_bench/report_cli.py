@@ -1,9 +1,8 @@
-"""``ggn-bench report`` and ``ggn-bench check``: plain functions the CLI registers as commands.
+"""``ggn-bench report``, ``check`` and ``verify``: plain functions the CLI registers as commands.
 
-Registered in ``ggn_bench/cli.py`` with ``app.command("report")(report_command)`` and
-``app.command("check")(check_command)``. They parse, call :mod:`ggn_bench.report`,
-:mod:`ggn_bench.plots` and :mod:`ggn_bench.check`, and print; user errors are ``GGNError``
-(exit 2), a failed check is ``typer.Exit(1)``.
+Registered in ``ggn_bench/cli.py`` (``COMMANDS``). They parse, call :mod:`ggn_bench.report`,
+:mod:`ggn_bench.plots`, :mod:`ggn_bench.check` and :mod:`ggn_bench.verify`, and print; user
+errors are ``GGNError`` (exit 2), a failed check or verification is ``typer.Exit(1)``.
 """
 
 from __future__ import annotations
@@ -67,6 +66,27 @@ def check_command(
 ) -> None:
     """Fail (exit 1) when a success rate dropped significantly against the reference run."""
     result = check_against_reference(run, [against], alpha=alpha)
+    typer.echo(result.summary(), nl=False)
+    if not result.passed:
+        raise typer.Exit(1)
+
+
+def verify_command(
+    run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
+    pairs: Annotated[int, typer.Option("--pairs", min=1, help="How many (hand, object) pairs to sample.")] = 5,
+    per_pair: Annotated[int, typer.Option("--per-pair", min=1, help="Trials to re-simulate per pair.")] = 4,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the sample.")] = 0,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run`.")] = None,
+    preset: Annotated[str, typer.Option("--preset", help="Object processing preset the run used.")] = "fast",
+) -> None:
+    """Re-simulate a sample of a run's trials; fail (exit 1) when an outcome differs from the stored one."""
+    from ggn_bench.store import find_runs
+    from ggn_bench.verify import verify_run
+
+    runs = find_runs([run])
+    if len(runs) != 1:
+        raise GGNError(f"{run}: give one run folder (it holds {len(runs)} runs)")
+    result = verify_run(runs[0], pairs=pairs, per_pair=per_pair, seed=seed, hand_source=hand_source, preset=preset)
     typer.echo(result.summary(), nl=False)
     if not result.passed:
         raise typer.Exit(1)

@@ -3,6 +3,7 @@ measured, results repeat exactly, and the squeeze follows the published rule."""
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -46,6 +47,12 @@ def test_protocol_defaults_are_the_published_ones():
     assert (p.outer_fraction, p.inner_fraction, p.force_per_mass, p.threshold_m) == (0.25, 0.15, 0.5, 0.02)
     assert len(p.push_directions) == 6 and p.hash == Protocol().hash
     assert p.replace(friction=1.0).hash != p.hash
+
+
+def test_protocol_read_back_from_a_run_keeps_its_hash():
+    for p in (Protocol(), Protocol(friction=1.5, push_directions=((1, 0, 0), (0.5, 0.5, 0.0)))):
+        back = Protocol.from_dict(json.loads(json.dumps(p.to_dict())))
+        assert back.hash == p.hash and back == p
 
 
 def test_hand_far_away_fails(cylinder):

@@ -64,7 +64,9 @@ class Protocol:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Protocol:
+        """The inverse of :meth:`to_dict`, hash included: numbers are kept as they were written
+        (1, not 1.0), since the hash is of their JSON text."""
         d = dict(d)
         if "push_directions" in d:
-            d["push_directions"] = tuple(tuple(float(x) for x in v) for v in d["push_directions"])
+            d["push_directions"] = tuple(tuple(v) for v in d["push_directions"])
         return cls(**d)
