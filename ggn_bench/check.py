@@ -24,7 +24,13 @@ from pathlib import Path
 import pandas as pd
 
 from ggn_bench.errors import GGNError
-from ggn_bench.report import format_rate, hand_sort_key, refuse_duplicate_trials, success_flags
+from ggn_bench.report import (
+    format_rate,
+    hand_sort_key,
+    method_label,
+    refuse_duplicate_trials,
+    success_flags,
+)
 from ggn_bench.stats import drop_test, holm_adjust
 from ggn_bench.store import RunMeta, load_results
 
@@ -117,13 +123,6 @@ def _method_key(meta: RunMeta) -> MethodKey:
     return (meta.method, json.dumps(meta.options, sort_keys=True))
 
 
-def _method_label(meta: RunMeta) -> str:
-    if not meta.options:
-        return meta.method
-    opts = ", ".join(f"{k}={json.dumps(v, sort_keys=True)}" for k, v in sorted(meta.options.items()))
-    return f"{meta.method} [{opts}]"
-
-
 def _load_side(dirs: Sequence[Path]) -> dict[MethodKey, _Side]:
     df, metas = load_results([Path(d) for d in dirs])
     where = ", ".join(str(d) for d in dirs)
@@ -137,9 +136,9 @@ def _load_side(dirs: Sequence[Path]) -> dict[MethodKey, _Side]:
         key = _method_key(meta)
         if key in sides:
             raise GGNError(f"{where}: runs {folders[key]} and {folder} both have method "
-                           f"{_method_label(meta)}; pass one run folder per method")
+                           f"{method_label(meta)}; pass one run folder per method")
         rows = df[df["run_id"].isin({folder, meta.run_id})]
-        sides[key] = _Side(_method_label(meta), meta, _pair_counts(rows))
+        sides[key] = _Side(method_label(meta), meta, _pair_counts(rows))
         folders[key] = folder
     return sides
 

@@ -15,7 +15,7 @@ from rich.console import Console
 from ggn_bench.errors import GGNError
 from ggn_bench.grasp import GraspBatch
 from ggn_bench.render import GraspPicture, render_grasps
-from ggn_bench.report import options_text, success_flags
+from ggn_bench.report import method_label, success_flags
 from ggn_bench.store import RunMeta, find_runs, load_meta, read_chunks
 
 console = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -61,8 +61,7 @@ def picture_title(row: pd.Series, ok: bool) -> str:
 
 def figure_title(meta: RunMeta, hand: str, obj: str) -> str:
     """The run's method and options as the report labels them, then the pair drawn."""
-    label = meta.method + (f" [{options_text(meta.options)}]" if meta.options else "")
-    return f"{label}: {hand} on {obj}"
+    return f"{method_label(meta)}: {hand} on {obj}"
 
 
 def _some_pairs(df: pd.DataFrame, most: int = 6) -> str:

@@ -78,6 +78,11 @@ def options_text(options: Mapping[str, object]) -> str:
     return ", ".join(f"{k}={json.dumps(v, sort_keys=True)}" for k, v in sorted(options.items()))
 
 
+def method_label(meta: RunMeta) -> str:
+    """``method [key=value, ...]``: a run named by what defines its row (options only if any)."""
+    return f"{meta.method} [{options_text(meta.options)}]" if meta.options else meta.method
+
+
 # What tells apart two runs of one method, in the order it is shown in their labels.
 _DISTINGUISHERS: tuple[Callable[[RunMeta], str], ...] = (
     lambda m: m.method_version,
