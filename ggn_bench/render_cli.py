@@ -16,7 +16,7 @@ from ggn_bench.errors import GGNError
 from ggn_bench.grasp import GraspBatch
 from ggn_bench.render import GraspPicture, render_grasps
 from ggn_bench.report import method_label, success_flags
-from ggn_bench.store import RunMeta, find_runs, load_meta, read_chunks
+from ggn_bench.store import RunMeta, find_run, load_meta, read_chunks
 
 console = Console(stderr=True, highlight=False, soft_wrap=True)
 
@@ -87,17 +87,15 @@ def render_command(
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object
 
-    runs = find_runs([run])
-    if len(runs) != 1:
-        raise GGNError(f"{run}: give one run folder (it holds {len(runs)} runs)")
-    meta = load_meta(runs[0])
-    df = read_chunks(runs[0])
+    run = find_run(run)
+    meta = load_meta(run)
+    df = read_chunks(run)
     rows = df[(df["hand"] == hand) & (df["object"] == object)]
     if rows.empty:
-        raise GGNError(f"{runs[0]}: no trials of {hand} on {object} (it has {_some_pairs(df)})")
+        raise GGNError(f"{run}: no trials of {hand} on {object} (it has {_some_pairs(df)})")
     chosen = select_trials(rows, outcome, grasp, count)
     if chosen.empty:
-        raise GGNError(f"{runs[0]}: no {outcome.value} trials of {hand} on {object} to draw")
+        raise GGNError(f"{run}: no {outcome.value} trials of {hand} on {object} to draw")
     model = load_hand(hand, hand_source)
     if (rows["hand_hash"] != model.spec.content_hash()).any():
         console.print(f"warning: {hand} changed since this run (hand hash differs); drawing it as it is now")

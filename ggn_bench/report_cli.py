@@ -80,13 +80,10 @@ def verify_command(
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset the run used.")] = "fast",
 ) -> None:
     """Re-simulate a sample of a run's trials; fail (exit 1) when an outcome differs from the stored one."""
-    from ggn_bench.store import find_runs
+    from ggn_bench.store import find_run
     from ggn_bench.verify import verify_run
 
-    runs = find_runs([run])
-    if len(runs) != 1:
-        raise GGNError(f"{run}: give one run folder (it holds {len(runs)} runs)")
-    result = verify_run(runs[0], pairs=pairs, per_pair=per_pair, seed=seed, hand_source=hand_source, preset=preset)
+    result = verify_run(find_run(run), pairs=pairs, per_pair=per_pair, seed=seed, hand_source=hand_source, preset=preset)
     typer.echo(result.summary(), nl=False)
     if not result.passed:
         raise typer.Exit(1)

@@ -177,6 +177,14 @@ def find_runs(paths: list[Path]) -> list[Path]:
     return runs
 
 
+def find_run(path: Path) -> Path:
+    """The one run folder at ``path`` (a run itself, or a folder holding exactly one run)."""
+    runs = find_runs([path])
+    if len(runs) != 1:
+        raise GGNError(f"{path}: give one run folder (it holds {len(runs)} runs)")
+    return runs[0]
+
+
 def load_results(paths: list[Path]) -> tuple[pd.DataFrame, dict[str, RunMeta]]:
     """Rows and metadata of every run under ``paths`` (what ``report`` and ``check`` read)."""
     runs = find_runs(paths)
