@@ -1,4 +1,5 @@
-"""Figures of the report: success per hand (Wilson error bars), a per-object heat map, ablations.
+"""Figures of the report: success per hand (Wilson error bars), a per-object heat map, ablations,
+and option sweeps (success and time against K).
 
 Drawn on ``matplotlib.figure.Figure`` with the Agg canvas directly, never through pyplot, so
 importing this module changes no global backend and the same data gives the same PNG.
@@ -6,6 +7,7 @@ importing this module changes no global backend and the same data gives the same
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -18,9 +20,14 @@ from matplotlib.figure import Figure
 from ggn_bench.errors import GGNError
 from ggn_bench.report import (
     AblationComparison,
+    OptionDefault,
+    OptionSweep,
     ablation_comparisons,
+    format_value,
     hand_sort_key,
     is_ablated,
+    option_sweeps,
+    registered_option_default,
     trials_frame,
 )
 from ggn_bench.stats import wilson_interval
@@ -128,9 +135,44 @@ def plot_ablations(comparisons: list[AblationComparison], out_png: Path) -> Path
     return _save(fig, out_png)
 
 
-def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path) -> list[Path]:
+def plot_sweep(sweep: OptionSweep, out_png: Path) -> Path:
+    """Success (Avg with its 95% band, each hand as a line) and ms per grasp against the option's
+    value: the trade-off a user picks K from. Log x when the values span a decade or more."""
+    x = np.array([p.value for p in sweep.points])
+    fig = Figure(figsize=(10.0, 3.8), layout="constrained")
+    success_ax, time_ax = fig.subplots(1, 2)
+    avg = np.array([[p.average, p.low, p.high] for p in sweep.points]) * 100.0
+    success_ax.fill_between(x, avg[:, 1], avg[:, 2], color="0.85", label="Avg, 95% interval")
+    success_ax.plot(x, avg[:, 0], "o-", color="k", lw=2, label="Avg", zorder=3)
+    for j, hand in enumerate(sweep.hands):
+        rate = [100.0 * p.counts[j][0] / p.counts[j][1] if p.counts[j][1] else np.nan for p in sweep.points]
+        success_ax.plot(x, rate, "s--", ms=4, lw=1, label=hand)
+    default = [p.is_default for p in sweep.points]
+    if any(default):
+        success_ax.scatter(x[default], avg[default, 0], s=140, facecolors="none", edgecolors="tab:red",
+                           zorder=4, label="default")
+    success_ax.set_ylabel("Success rate (%)")
+    success_ax.set_ylim(bottom=0)
+    success_ax.legend(fontsize="x-small")
+    time_ax.plot(x, [p.ms_per_grasp for p in sweep.points], "o-", color="tab:blue")
+    time_ax.set_ylabel("Generation time (ms per grasp)")
+    time_ax.set_ylim(bottom=0)
+    for ax in (success_ax, time_ax):
+        if x.min() > 0 and x.max() / x.min() >= 10:
+            ax.set_xscale("log")
+        ax.set_xticks(x, [format_value(v) for v in x])
+        ax.minorticks_off()
+        ax.set_xlabel(sweep.option)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{sweep.method}: {sweep.option} sweep ({', '.join(sweep.hands)})", fontsize="medium")
+    return _save(fig, out_png)
+
+
+def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *,
+                option_default: OptionDefault = registered_option_default) -> list[Path]:
     """The figures into ``out_dir``: ``success.png``, ``per_object.png`` and, where the runs
-    hold variants of a method beside its default run, ``ablations.png`` (base hands)."""
+    hold variants of a method beside its default run, ``ablations.png`` and one
+    ``sweep_<method>_<option>.png`` per option swept (base hands)."""
     out_dir = Path(out_dir)
     written = [plot_success(df, metas, out_dir / "success.png"),
                plot_per_object(df, metas, out_dir / "per_object.png")]
@@ -139,4 +181,10 @@ def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path) -
     comparisons = ablation_comparisons(tr, base, n_boot=2000, seed=0)
     if comparisons:
         written.append(plot_ablations(comparisons, out_dir / "ablations.png"))
+    for sweep in option_sweeps(tr, metas, base, n_boot=2000, seed=0, option_default=option_default):
+        written.append(plot_sweep(sweep, out_dir / f"sweep_{_file_part(sweep.method)}_{_file_part(sweep.option)}.png"))
     return written
+
+
+def _file_part(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name)

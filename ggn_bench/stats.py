@@ -124,6 +124,59 @@ def holm_adjust(p_values: Sequence[float]) -> list[float]:
     return adjusted
 
 
+def _as_matrix(counts: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(successes, trials)`` as int arrays of shape (objects, columns); 1-D is one column."""
+    k, n = (np.atleast_2d(np.asarray(a, dtype=np.int64).T).T for a in counts)
+    if k.shape != n.shape or k.ndim != 2:
+        raise ValueError("successes and trials must be arrays of one (objects, columns) shape")
+    if np.any(k < 0) or np.any(k > n):
+        raise ValueError("need 0 <= successes <= trials for every object")
+    return k, n
+
+
+def _column_rates(k: np.ndarray, n: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pooled rate of every column per resample ``idx`` (B, objects) -> (B, columns), and
+    where the column has trials in that resample."""
+    trials = n[idx].sum(axis=1)
+    return k[idx].sum(axis=1) / np.maximum(trials, 1), trials > 0
+
+
+def _mean_over_columns(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    columns = ok.sum(axis=1)
+    return np.where(columns > 0, np.where(ok, values, 0.0).sum(axis=1) / np.maximum(columns, 1), np.nan)
+
+
+def _percentile_interval(stats: np.ndarray, confidence: float) -> Interval:
+    stats = stats[np.isfinite(stats)]
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    lo, hi = np.percentile(stats, [tail, 100.0 - tail])
+    return (float(lo), float(hi))
+
+
+def bootstrap_mean_rate_interval(
+    successes: np.ndarray,
+    trials: np.ndarray,
+    *,
+    confidence: float = 0.95,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> tuple[float, Interval]:
+    """Mean over columns of each column's pooled success rate, with a cluster-bootstrap interval.
+
+    Arrays of shape (objects, columns), one column per hand (0 trials where a pair is
+    missing): the report's Avg with the interval :func:`bootstrap_rate_interval` gives a
+    single hand. Objects are resampled, all hands of an object together, since they share
+    its difficulty. Seeded. Returns ``(estimate, (lo, hi))``; no trials gives ``(nan, (0, 1))``.
+    """
+    k, n = _as_matrix((successes, trials))
+    if len(k) == 0 or n.sum() == 0:
+        return (math.nan, (0.0, 1.0))
+    estimate = float(_mean_over_columns(*_column_rates(k, n, np.arange(len(k))[None, :]))[0])
+    rng = np.random.default_rng(seed)
+    stats = _mean_over_columns(*_column_rates(k, n, rng.integers(0, len(k), size=(n_boot, len(k)))))
+    return (estimate, _percentile_interval(stats, confidence))
+
+
 def bootstrap_difference_interval(
     reference: tuple[np.ndarray, np.ndarray],
     variant: tuple[np.ndarray, np.ndarray],
@@ -141,20 +194,15 @@ def bootstrap_difference_interval(
     that of a paired comparison: a variant run on the same objects is not penalised for the
     object-to-object spread that both share. Seeded. Returns ``(estimate, (lo, hi))``.
     """
-    ka, na = (np.atleast_2d(np.asarray(a, dtype=np.int64).T).T for a in reference)
-    kb, nb = (np.atleast_2d(np.asarray(a, dtype=np.int64).T).T for a in variant)
-    if not (ka.shape == na.shape == kb.shape == nb.shape) or ka.ndim != 2:
+    ka, na = _as_matrix(reference)
+    kb, nb = _as_matrix(variant)
+    if ka.shape != kb.shape:
         raise ValueError("successes and trials of both sides must be arrays of one (objects, columns) shape")
-    if np.any(ka < 0) or np.any(ka > na) or np.any(kb < 0) or np.any(kb > nb):
-        raise ValueError("need 0 <= successes <= trials for every object")
 
     def mean_rate_difference(idx: np.ndarray) -> np.ndarray:
         # idx (B, objects) -> (B,) statistic; a column with no trials in a resample is left out
-        ta, tb = na[idx].sum(axis=1), nb[idx].sum(axis=1)
-        ok = (ta > 0) & (tb > 0)
-        diff = np.where(ok, kb[idx].sum(axis=1) / np.maximum(tb, 1) - ka[idx].sum(axis=1) / np.maximum(ta, 1), 0.0)
-        columns = ok.sum(axis=1)
-        return np.where(columns > 0, diff.sum(axis=1) / np.maximum(columns, 1), np.nan)
+        (ra, oka), (rb, okb) = _column_rates(ka, na, idx), _column_rates(kb, nb, idx)
+        return _mean_over_columns(rb - ra, oka & okb)
 
     if len(ka) == 0:
         return (math.nan, (-1.0, 1.0))
@@ -163,7 +211,4 @@ def bootstrap_difference_interval(
         return (math.nan, (-1.0, 1.0))
     rng = np.random.default_rng(seed)
     stats = mean_rate_difference(rng.integers(0, len(ka), size=(n_boot, len(ka))))
-    stats = stats[np.isfinite(stats)]
-    tail = (1.0 - confidence) / 2.0 * 100.0
-    lo, hi = np.percentile(stats, [tail, 100.0 - tail])
-    return (estimate, (float(lo), float(hi)))
+    return (estimate, _percentile_interval(stats, confidence))

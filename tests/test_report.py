@@ -16,7 +16,7 @@ from scipy import stats as sps
 from typer.testing import CliRunner
 
 from ggn_bench.errors import GGNError
-from ggn_bench.plots import plot_ablations, plot_per_object, plot_success, write_plots
+from ggn_bench.plots import plot_ablations, plot_per_object, plot_success, plot_sweep, write_plots
 from ggn_bench.report import (
     RENDERERS,
     Table,
@@ -24,12 +24,15 @@ from ggn_bench.report import (
     build_tables,
     grasp_diversity,
     hand_sort_key,
+    option_sweeps,
     render,
     run_labels,
+    trials_frame,
 )
 from ggn_bench.report_cli import check_command, report_command
 from ggn_bench.stats import (
     bootstrap_difference_interval,
+    bootstrap_mean_rate_interval,
     bootstrap_rate_interval,
     drop_test,
     holm_adjust,
@@ -207,6 +210,68 @@ def test_no_ablation_table_without_a_single_default_run(tmp_path: Path) -> None:
     assert not [title for title in tables_of(tmp_path) if title.startswith("Ablations")]
 
 
+def steps_default(method: str, option: str) -> object:
+    return 3 if option == "steps" else None
+
+
+SWEEP = "Sweep of ggn over steps"
+
+
+def test_sweep_table_orders_values_and_places_the_default_run_at_its_value(tmp_path: Path) -> None:
+    make_run(tmp_path, {**per_object("allegro", [5] * 5), **per_object("shadow", [3] * 5)}, seconds=0.002)
+    make_run(tmp_path, {**per_object("allegro", [8] * 5), **per_object("shadow", [4] * 5)},
+             options={"steps": 10}, seconds=0.007)
+    make_run(tmp_path, {**per_object("allegro", [2] * 5), **per_object("shadow", [1] * 5)},
+             options={"steps": 1}, seconds=0.001)
+    # not on the sweep: another option beside steps, and a switch that is not a number
+    make_run(tmp_path, per_object("allegro", [9] * 5), options={"steps": 5, "refine": True})
+    make_run(tmp_path, per_object("allegro", [9] * 5), options={"refine": True})
+    t = tables_of(tmp_path, option_default=steps_default)[SWEEP]
+    assert t.columns == ["steps", "allegro", "shadow", "Avg", "ms/grasp"]
+    assert [r[0] for r in t.rows] == ["1", "3 (default)", "10"]
+    assert t.rows[1][1:3] == ["50.00 (25/50)", "30.00 (15/50)"]
+    assert [r[3].split(" [")[0] for r in t.rows] == ["15.00", "40.00", "60.00"]
+    assert [r[4] for r in t.rows] == ["1.0", "2.0", "7.0"]
+    assert t.rows[1][3] == "40.00 [40.0, 40.0]"  # every object alike: no spread to resample
+    assert "the 5 objects every run has" in t.notes[0]
+
+
+def test_no_sweep_without_three_values(tmp_path: Path) -> None:
+    make_run(tmp_path, per_object("allegro", [5] * 5))
+    make_run(tmp_path, per_object("allegro", [8] * 5), options={"steps": 10})
+    make_run(tmp_path, per_object("allegro", [2] * 5), options={"steps": 1})
+    # the default run's value is unknown: two points are an ablation, not a sweep
+    assert SWEEP not in tables_of(tmp_path, option_default=lambda m, o: None)
+    assert SWEEP in tables_of(tmp_path, option_default=steps_default)
+
+
+def test_sweep_counts_only_the_pairs_every_run_has(tmp_path: Path) -> None:
+    make_run(tmp_path, {**per_object("allegro", [5, 6, 7, 8, 9]), **per_object("shadow", [1] * 5)})
+    make_run(tmp_path, {**per_object("allegro", [9] * 5), **per_object("shadow", [2] * 5)}, options={"steps": 10})
+    make_run(tmp_path, per_object("allegro", [0, 0], objects=FIVE[:2]), options={"steps": 1})  # still running
+    df, metas = load_results([tmp_path])
+    (sweep,) = option_sweeps(trials_frame(df, metas), metas, ["allegro", "shadow"], n_boot=200, seed=0,
+                             option_default=steps_default)
+    assert sweep.hands == ["allegro"] and sweep.objects == [2]  # shadow: steps=1 never ran it
+    assert [p.counts for p in sweep.points] == [[(0, 20)], [(11, 20)], [(18, 20)]]
+    t = tables_of(tmp_path, option_default=steps_default)[SWEEP]
+    assert "the 2 objects every run has" in t.notes[0]
+
+
+def test_sweep_plot_is_written_and_deterministic(tmp_path: Path) -> None:
+    make_run(tmp_path / "r", per_object("allegro", [5, 6, 7, 8, 9]))
+    for k, ks in ((1, [1, 2, 3, 4, 5]), (20, [9, 9, 9, 9, 10])):
+        make_run(tmp_path / "r", per_object("allegro", ks), options={"steps": k})
+    df, metas = load_results([tmp_path / "r"])
+    written = write_plots(df, metas, tmp_path / "a", option_default=steps_default)
+    assert [p.name for p in written][-1] == "sweep_ggn_steps.png"
+    again = write_plots(df, metas, tmp_path / "b", option_default=steps_default)[-1]
+    assert again.read_bytes() == written[-1].read_bytes()
+    (sweep,) = option_sweeps(trials_frame(df, metas), metas, ["allegro"], n_boot=50, seed=0,
+                             option_default=steps_default)
+    assert plot_sweep(sweep, tmp_path / "c.png").read_bytes().startswith(b"\x89PNG")
+
+
 def test_per_object_table(tmp_path: Path) -> None:
     run = make_run(tmp_path, {("allegro", "cmap/contactdb+apple"): (3, 4), ("barrett", "gso/5_HTP"): (1, 4)})
     t = tables_of(run)["Per-object success: ggn"]
@@ -290,6 +355,21 @@ def test_bootstrap_interval_contains_estimate_and_is_seeded() -> None:
     assert a[0] < a[1]
     assert bootstrap_rate_interval([], []) == (0.0, 1.0)
     assert bootstrap_rate_interval([4, 4], [5, 5]) == pytest.approx((0.8, 0.8))
+
+
+def test_mean_rate_interval_is_the_average_of_hand_rates() -> None:
+    k, n = [10, 2, 7, 9, 4, 8], [10] * 6
+    # one column: the same statistic, resamples and interval as the single-hand bootstrap
+    est, interval = bootstrap_mean_rate_interval(np.array(k)[:, None], np.array(n)[:, None], seed=3)
+    assert est == pytest.approx(40 / 60) and interval == bootstrap_rate_interval(k, n, seed=3)
+    # two hands: mean of the hands' rates (0.9 and 0.1), not the pooled rate
+    kk, nn = np.array([[9, 1], [9, 1]]), np.array([[10, 10], [10, 10]])
+    assert bootstrap_mean_rate_interval(kk, nn) == (pytest.approx(0.5), pytest.approx((0.5, 0.5)))
+    spread = bootstrap_mean_rate_interval(np.array([[10, 0], [0, 0]]), np.array([[10, 10], [10, 10]]), n_boot=500)
+    assert spread[1][0] < spread[0] < spread[1][1]
+    assert math.isnan(bootstrap_mean_rate_interval(np.zeros((0, 2)), np.zeros((0, 2)))[0])
+    with pytest.raises(ValueError, match="0 <= successes <= trials"):
+        bootstrap_mean_rate_interval(np.array([[3]]), np.array([[2]]))
 
 
 def test_paired_difference_interval() -> None:

@@ -8,6 +8,7 @@ A third-party package adds a method with no change here::
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
@@ -59,3 +60,22 @@ def create_generator(name: str, **options: Any) -> Generator:
     if not isinstance(gen, Generator):
         raise GGNError(f"method '{name}' ({methods[name]}) does not implement the Generator interface")
     return gen
+
+
+def option_default(name: str, option: str) -> Any | None:
+    """The default value of a method's ``--opt`` option, read off its factory's signature.
+
+    ``None`` when the method, the option or its default is unknown (or the method does not
+    import here): a report that places a default-options run on a sweep needs the value the
+    run actually used, and guessing would put the point at the wrong x.
+    """
+    target = available_methods().get(name)
+    if target is None:
+        return None
+    try:
+        parameter = inspect.signature(_load(target)).parameters.get(option)
+    except (ImportError, AttributeError, TypeError, ValueError):
+        return None
+    if parameter is None or parameter.default is inspect.Parameter.empty:
+        return None
+    return parameter.default

@@ -139,3 +139,13 @@ def test_refine_option_takes_grasps_out_of_the_object(tiny_checkpoint, objects):
     assert before.max() > 0.005, "the tiny model's grasps should start inside the sphere"
     assert np.median(after) < 0.003 and (after <= before + 1e-3).all()
     assert gen.options["refine"] is True  # recorded with the run's options
+
+
+def test_option_defaults_are_read_off_the_generator():
+    """The report places a default-options run on a sweep at this value (K = 3)."""
+    from ggn_bench.generators.registry import option_default
+
+    assert option_default("graspgraphnet", "steps") == GraspGraphNetGenerator().steps == 3
+    assert option_default("graspgraphnet", "refine") is False
+    assert option_default("graspgraphnet", "no_such_option") is None
+    assert option_default("no_such_method", "steps") is None
