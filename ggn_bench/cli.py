@@ -23,13 +23,6 @@ COMMAND_GROUPS: dict[str, str] = {
     "train": "ggn_bench.graspgraphnet.cli",
 }
 
-app = typer.Typer(
-    name="ggn-bench",
-    help="Benchmark for multi-embodiment dexterous grasp generation.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
 # top-level command name -> "module:function"
 COMMANDS: dict[str, str] = {
     "run": "ggn_bench.run_cli:run_command",
@@ -40,17 +33,48 @@ COMMANDS: dict[str, str] = {
     "render": "ggn_bench.render_cli:render_command",
 }
 
-for _name, _module in COMMAND_GROUPS.items():
-    app.add_typer(importlib.import_module(_module).app, name=_name)
-for _name, _target in COMMANDS.items():
-    _mod, _, _fn = _target.partition(":")
-    app.command(_name)(getattr(importlib.import_module(_mod), _fn))
 
-
-@app.command("version")
 def version_cmd() -> None:
     """Print the package version."""
     print(__version__)
+
+
+def build_app(only: str | None = None) -> typer.Typer:
+    """The command line, or only the command or group ``only`` (plus ``version``).
+
+    Importing every command costs about 6 s (torch, trimesh, SAPIEN); ``ggn-bench report``
+    needs none of that, so :func:`main` imports just the command it was given.
+    """
+    app = typer.Typer(
+        name="ggn-bench",
+        help="Benchmark for multi-embodiment dexterous grasp generation.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+    )
+    for name, module in COMMAND_GROUPS.items():
+        if only in (None, name):
+            app.add_typer(importlib.import_module(module).app, name=name)
+    for name, target in COMMANDS.items():
+        if only in (None, name):
+            module, _, function = target.partition(":")
+            app.command(name)(getattr(importlib.import_module(module), function))
+    app.command("version")(version_cmd)
+    return app
+
+
+def __getattr__(name: str) -> typer.Typer:
+    """``from ggn_bench.cli import app``: the whole command line."""
+    if name == "app":
+        return build_app()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def invoked_command(argv: list[str]) -> str | None:
+    """The command or group ``argv`` names, if it is one; otherwise ``None`` (the whole CLI,
+    so that ``--help`` lists everything and a typo is answered with the real names)."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in COMMANDS or first in COMMAND_GROUPS else None
 
 
 _err = Console(stderr=True, highlight=False)
@@ -60,7 +84,8 @@ def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: user errors become one line on stderr and exit code 2."""
     try:
         # outside standalone mode click *returns* the code of a typer.Exit instead of exiting
-        code = app(args=argv, standalone_mode=False)
+        args = sys.argv[1:] if argv is None else argv
+        code = build_app(invoked_command(args))(args=args, prog_name="ggn-bench", standalone_mode=False)
     except GGNError as exc:
         _err.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
         sys.exit(exc.exit_code)
