@@ -210,6 +210,28 @@ def test_no_ablation_table_without_a_single_default_run(tmp_path: Path) -> None:
     assert not [title for title in tables_of(tmp_path) if title.startswith("Ablations")]
 
 
+def test_methods_are_compared_pairwise_the_one_ahead_first(tmp_path: Path) -> None:
+    make_run(tmp_path, {**per_object("allegro", [2, 4, 6, 8, 10]), **per_object("shadow", [5] * 5)}, method="alpha")
+    make_run(tmp_path, {**per_object("allegro", [4, 6, 8, 10, 10]), **per_object("shadow", [5] * 5)}, method="beta")
+    make_run(tmp_path, per_object("allegro", [9] * 5), method="beta", options={"steps": 1})  # a variant, not beta
+    make_run(tmp_path, per_object("allegro", [1] * 5), method="gamma", options={"steps": 1})  # no default run
+    t = tables_of(tmp_path)["Differences between methods"]
+    assert t.columns == ["Comparison", "allegro", "shadow", "Avg", "Verdict", "Trials"]
+    (row,) = t.rows
+    # beta is ahead: 8 more allegro successes in 50 trials (+16 points), shadow level
+    assert row[0] == "beta [default options] - alpha" and row[1].startswith("+16.00 [") and row[2] == "+0.00 [+0.0, +0.0]"
+    assert row[3].startswith("+8.00 [") and row[4:] == ["higher", "100"]
+
+
+def test_no_method_table_for_one_method_or_an_ambiguous_default(tmp_path: Path) -> None:
+    make_run(tmp_path, per_object("allegro", [5] * 5), method="alpha")
+    make_run(tmp_path, per_object("allegro", [6] * 5), method="alpha", options={"steps": 1})
+    assert "Differences between methods" not in tables_of(tmp_path)
+    make_run(tmp_path, per_object("allegro", [7] * 5), method="beta", seed=0)
+    make_run(tmp_path, per_object("allegro", [8] * 5), method="beta", seed=1)  # which beta?
+    assert "Differences between methods" not in tables_of(tmp_path)
+
+
 def steps_default(method: str, option: str) -> object:
     return 3 if option == "steps" else None
 
