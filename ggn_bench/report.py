@@ -20,7 +20,7 @@ import io
 import json
 import math
 import re
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -88,14 +88,23 @@ def method_label(meta: RunMeta) -> str:
     return f"{meta.method} [{options_text(meta.options)}]" if meta.options else meta.method
 
 
-# What tells apart two runs of one method, in the order it is shown in their labels.
-_DISTINGUISHERS: tuple[Callable[[RunMeta], str], ...] = (
-    lambda m: m.method_version,
-    lambda m: options_text(m.options) or "default options",
-    lambda m: f"seed {m.seed}",
-    lambda m: f"{m.grasps} grasps",
-    lambda m: f"protocol {m.protocol_hash}",
+# What tells apart two runs of one method, in the order it is shown in their labels, and
+# whether only the runs that differ from most say it: a version is named only where it is not
+# the one most runs share (another checkpoint, say), so a K sweep reads "steps=2", not
+# "1+e0de446cba07, steps=2".
+_DISTINGUISHERS: tuple[tuple[Callable[[RunMeta], str], bool], ...] = (
+    (lambda m: m.method_version, True),
+    (lambda m: options_text(m.options) or "default options", False),
+    (lambda m: f"seed {m.seed}", False),
+    (lambda m: f"{m.grasps} grasps", False),
+    (lambda m: f"protocol {m.protocol_hash}", False),
 )
+
+
+def _most_common(values: Sequence[str]) -> str | None:
+    """The value more runs share than any other, or ``None`` on a tie."""
+    ranked = Counter(values).most_common(2)
+    return ranked[0][0] if len(ranked) == 1 or ranked[0][1] > ranked[1][1] else None
 
 
 def run_labels(metas: Mapping[str, RunMeta]) -> dict[str, str]:
@@ -106,11 +115,13 @@ def run_labels(metas: Mapping[str, RunMeta]) -> dict[str, str]:
     labels: dict[str, str] = {}
     for method, rids in by_method.items():
         parts: dict[str, list[str]] = {rid: [] for rid in rids}
-        for describe in _DISTINGUISHERS if len(rids) > 1 else ():
+        for describe, odd_ones_only in _DISTINGUISHERS if len(rids) > 1 else ():
             values = {rid: describe(metas[rid]) for rid in rids}
             if len(set(values.values())) > 1:
+                usual = _most_common(list(values.values())) if odd_ones_only else None
                 for rid in rids:
-                    parts[rid].append(values[rid])
+                    if values[rid] != usual:
+                        parts[rid].append(values[rid])
         for rid in rids:
             labels[rid] = f"{method} [{', '.join(parts[rid])}]" if parts[rid] else method
     seen: dict[str, int] = defaultdict(int)

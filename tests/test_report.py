@@ -317,6 +317,16 @@ def test_run_labels_fall_back_to_run_id() -> None:
     assert run_labels({"r1": a, "r2": a}) == {"r1": "m (r1)", "r2": "m (r2)"}
 
 
+def test_a_version_is_named_only_on_the_runs_that_differ_from_most() -> None:
+    def meta(version: str, **options: object) -> RunMeta:
+        return RunMeta("m", version, dict(options), {}, "p", 0, 10)
+
+    labels = run_labels({"default": meta("1"), "k2": meta("1", steps=2), "k5": meta("1", steps=5),
+                         "direct": meta("2", checkpoint="direct.pt")})
+    assert labels == {"default": "m [default options]", "k2": "m [steps=2]", "k5": "m [steps=5]",
+                      "direct": 'm [2, checkpoint="direct.pt"]'}
+
+
 def test_same_run_twice_is_refused(two_hands: Path) -> None:
     df, metas = load_results([two_hands, two_hands])
     with pytest.raises(GGNError, match="appear twice"):
