@@ -26,6 +26,7 @@ from ggn_bench.report import (
     format_value,
     hand_sort_key,
     is_ablated,
+    label_sort_key,
     option_sweeps,
     registered_option_default,
     trials_frame,
@@ -57,7 +58,7 @@ def plot_success(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) 
     """Grouped bars: success rate per hand, one bar per method, 95% Wilson error bars."""
     tr = _trials(df, metas, out_png)
     hands = sorted(tr["hand"].unique(), key=hand_sort_key)
-    labels = sorted(tr["label"].unique())
+    labels = sorted(tr["label"].unique(), key=label_sort_key)
     counts = tr.groupby(["label", "hand"])["ok"].agg(["sum", "size"])
     fig = Figure(figsize=(max(6.0, 0.9 * len(hands) * max(1, len(labels)) ** 0.5 + 3), 4.0), layout="constrained")
     ax = fig.add_subplot()
@@ -91,7 +92,7 @@ def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Pat
     tr = _trials(df, metas, out_png)
     hands = sorted(tr["hand"].unique(), key=hand_sort_key)
     objects = sorted(tr["object"].unique())
-    labels = sorted(tr["label"].unique())
+    labels = sorted(tr["label"].unique(), key=label_sort_key)
     rates = tr.groupby(["label", "object", "hand"])["ok"].mean() * 100.0
     fig = Figure(figsize=(2.5 + (0.5 * len(hands) + 0.5) * len(labels), 2.0 + 0.25 * len(objects)),
                  layout="constrained")

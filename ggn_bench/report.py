@@ -195,8 +195,14 @@ def _hands(tr: pd.DataFrame, ablated: bool) -> list[str]:
     return sorted((h for h in tr["hand"].unique() if is_ablated(h) == ablated), key=hand_sort_key)
 
 
+def label_sort_key(label: str) -> list[tuple[int, object]]:
+    """Numbers inside a label compare as numbers: ``steps=2`` before ``steps=10``."""
+    return [(1, int(part)) if part.isdigit() else (0, part) for part in re.split(r"(\d+)", label)]
+
+
 def _labels(tr: pd.DataFrame) -> list[str]:
-    return sorted(tr["label"].unique())
+    """Row order of every table: by label, numbers in it compared as numbers."""
+    return sorted(tr["label"].unique(), key=label_sort_key)
 
 
 # --------------------------------------------------------------------------------------------

@@ -185,7 +185,7 @@ def test_ablation_table_compares_each_variant_with_the_default_run(tmp_path: Pat
     make_run(tmp_path, per_object("allegro", [0, 0, 0], objects=FIVE[:3]), options={"steps": 1})
     t = tables_of(tmp_path)[ABLATIONS]
     assert t.columns == ["Variant", "allegro", "shadow", "Avg", "Verdict", "Trials"]
-    ten, one = t.rows  # sorted by label
+    one, ten = t.rows  # sorted by label, numbers as numbers
     # steps=10: +1.8 successes per allegro object on average (+18 points), shadow unchanged
     assert ten[0] == "ggn [steps=10]" and ten[1].startswith("+18.00 [") and ten[2] == "+0.00 [+0.0, +0.0]"
     assert ten[3].startswith("+9.00 [") and ten[4:] == ["higher", "100"]
@@ -308,6 +308,13 @@ def test_labels_distinguish_runs_of_one_method(tmp_path: Path) -> None:
     rows = tables_of(tmp_path)["Success rate per hand"].rows
     assert [r[:2] for r in rows] == [["dro", "0.00 (0/2)"], ["ggn [steps=10]", "50.00 (1/2)"],
                                      ["ggn [steps=20]", "100.00 (2/2)"]]
+
+
+def test_rows_are_ordered_with_numbers_compared_as_numbers(tmp_path: Path) -> None:
+    for k in (10, 2, 1, 20):
+        make_run(tmp_path, {("allegro", "a"): (1, 2)}, options={"steps": k})
+    rows = tables_of(tmp_path)["Success rate per hand"].rows
+    assert [r[0] for r in rows] == ["ggn [steps=1]", "ggn [steps=2]", "ggn [steps=10]", "ggn [steps=20]"]
 
 
 def test_run_labels_fall_back_to_run_id() -> None:
