@@ -14,7 +14,7 @@ ten objects (proc40 and CMapDataset). Each configuration re-simulates the same g
     ref: virtual root without self-collision
 
     GGN_GSO_DIR=... GGN_CMAP_DIR=... python scripts/hand_physics_factors.py \\
-        --hand-source ../shared/data/hands --out results/hand-physics [--grasps 10] [--hands barrett,...]
+        --hand-source ../shared/data/hands --out results/hand-physics [--grasps 10] [--ggn 0] [--hands barrett,...]
 
 Resumable: each (configuration, hand) is one Parquet file under OUT/trials/; rerunning skips
 those that exist. Writes OUT/factors.md (success per hand and configuration, with the number
@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -52,20 +53,26 @@ CONFIGS: dict[str, tuple[bool, dict]] = {  # name: (reference hand?, protocol ch
 }
 
 
-def grasp_set(hands: list[str], source: Path, grasps: int, out: Path) -> pd.DataFrame:
-    """The fixed grasps (cached in OUT/grasps.parquet)."""
+def grasp_set(hands: list[str], source: Path, grasps: int, out: Path, ggn: int = 0) -> pd.DataFrame:
+    """The fixed grasps (cached in OUT/grasps.parquet); ``ggn`` adds GraspGraphNet's grasps per
+    (hand, object), made on the shipped hand (the model does not see collision geometry)."""
     path = out / "grasps.parquet"
     if path.is_file():
         return pd.read_parquet(path)
     rows = []
     for name in hands:
-        for closed_on, hand in (("shipped", load_hand(name)), ("reference", load_hand(name, source))):
-            gen = HeuristicGenerator()
+        makers = [("shipped", load_hand(name), HeuristicGenerator(), grasps),
+                  ("reference", load_hand(name, source), HeuristicGenerator(), grasps)]
+        if ggn:
+            from ggn_bench.generators.registry import create_generator
+
+            makers.append(("ggn", load_hand(name), create_generator("graspgraphnet"), ggn))
+        for closed_on, hand, gen, n in makers:
             for obj_name in OBJECTS:
                 obj = load_object(obj_name)
                 gen.prepare(hand, obj)
-                batch = gen.generate(hand, obj, grasps, seed=hash((name, obj_name, closed_on)) % 2**31)
-                for i in range(grasps):
+                batch = gen.generate(hand, obj, n, seed=zlib.crc32(f"{name}/{obj_name}/{closed_on}".encode()))
+                for i in range(n):
                     rows.append({"hand": name, "object": obj_name, "closed_on": closed_on, "i": i,
                                  "palm_pose": batch.palm_pose[i].tolist(), "q": np.asarray(batch.q[i]).tolist()})
         print(f"grasps: {name} done", flush=True)
@@ -130,8 +137,9 @@ def table(trials: pd.DataFrame) -> str:
             if not len(t):
                 cells.append("")
                 continue
-            by = {c: 100 * t[t["closed_on"] == c]["success"].mean() for c in ("shipped", "reference")}
-            cells.append(f"{100 * t['success'].mean():.1f} ({by['shipped']:.0f} / {by['reference']:.0f}; n={len(t)})")
+            by = [f"{100 * t[t['closed_on'] == c]['success'].mean():.0f}" for c in ("shipped", "reference", "ggn")
+                  if (t["closed_on"] == c).any()]
+            cells.append(f"{100 * t['success'].mean():.1f} ({' / '.join(by)}; n={len(t)})")
         lines.append(f"| {config} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -141,11 +149,12 @@ def main() -> None:
     ap.add_argument("--hand-source", type=Path, required=True)
     ap.add_argument("--out", type=Path, default=Path("results/hand-physics"))
     ap.add_argument("--grasps", type=int, default=10, help="per (hand, object, grasp source)")
+    ap.add_argument("--ggn", type=int, default=0, help="also GraspGraphNet grasps per (hand, object)")
     ap.add_argument("--hands", default="barrett,allegro,shadow,leap")
     ap.add_argument("--configs", default=",".join(CONFIGS))
     args = ap.parse_args()
     hands = args.hands.split(",")
-    grasps = grasp_set(hands, args.hand_source, args.grasps, args.out)
+    grasps = grasp_set(hands, args.hand_source, args.grasps, args.out, args.ggn)
     (args.out / "trials").mkdir(parents=True, exist_ok=True)
     for config in args.configs.split(","):
         for hand in hands:
@@ -159,7 +168,8 @@ def main() -> None:
     trials = pd.concat([pd.read_parquet(p) for p in sorted((args.out / "trials").glob("*.parquet"))])
     text = table(trials)
     (args.out / "factors.md").write_text(
-        "Success % per hand (grasps closed on the shipped / on the reference geometry; n trials), "
+        "Success % per hand (grasps closed on the shipped / on the reference geometry [/ GraspGraphNet's]; "
+        "n trials), "
         "from `scripts/hand_physics_factors.py`.\n\n" + text)
     print(text)
 

@@ -5,7 +5,8 @@
   geometry (box/cylinder/sphere, no meshes); do not edit by hand, rerun the script.
   Kinematics and the collision boxes from sr_grasp_description (Shadow Robot Company,
   shadowhand.urdf; its package.xml states the licence as "Private") as used by GenDexGrasp
-  and DRO-Grasp; the distal pads are boxes fitted by this project to the real pads. Only
+  and DRO-Grasp; the distal pads are boxes fitted by this project to the reference's pad meshes,
+  where the reference places them (off the finger's axis along +y, as it simulates them). Only
   kinematic parameters are reproduced, no meshes.
   Masses and inertias come from the primitives (density 1000 kg/m^3).
 -->
@@ -76,18 +77,18 @@
   </link>
   <link name="ffdistal">
     <inertial>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
       <mass value="0.01"/>
       <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
       <material name="shadow_grey"><color rgba="0.2 0.2 0.2 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
     </collision>
   </link>
   <link name="fftip">
@@ -147,18 +148,18 @@
   </link>
   <link name="mfdistal">
     <inertial>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
       <mass value="0.01"/>
       <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
-      <geometry><box size="0.0178 0.0146 0.0274"/></geometry>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
+      <geometry><box size="0.0178 0.0274 0.0146"/></geometry>
       <material name="shadow_grey"><color rgba="0.2 0.2 0.2 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
-      <geometry><box size="0.0178 0.0146 0.0274"/></geometry>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
+      <geometry><box size="0.0178 0.0274 0.0146"/></geometry>
     </collision>
   </link>
   <link name="mftip">
@@ -218,18 +219,18 @@
   </link>
   <link name="rfdistal">
     <inertial>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
       <mass value="0.01"/>
       <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
       <material name="shadow_grey"><color rgba="0.2 0.2 0.2 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 -0.0022 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.02 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
     </collision>
   </link>
   <link name="rftip">
@@ -305,18 +306,18 @@
   </link>
   <link name="lfdistal">
     <inertial>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
       <mass value="0.01"/>
       <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
-      <geometry><box size="0.0178 0.0146 0.0274"/></geometry>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
+      <geometry><box size="0.0178 0.0274 0.0146"/></geometry>
       <material name="shadow_grey"><color rgba="0.2 0.2 0.2 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 -0.0003 0.0159" rpy="0 0 0"/>
-      <geometry><box size="0.0178 0.0146 0.0274"/></geometry>
+      <origin xyz="0 0.0159 0.0003" rpy="0 0 0"/>
+      <geometry><box size="0.0178 0.0274 0.0146"/></geometry>
     </collision>
   </link>
   <link name="lftip">
@@ -392,18 +393,18 @@
   </link>
   <link name="thdistal">
     <inertial>
-      <origin xyz="0 -0.0002 0.0225" rpy="0 0 0"/>
+      <origin xyz="0 0.022 0.0047" rpy="0 0 0"/>
       <mass value="0.01"/>
       <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.0002 0.0225" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.022 0.0047" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
       <material name="shadow_grey"><color rgba="0.2 0.2 0.2 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 -0.0002 0.0225" rpy="0 0 0"/>
-      <geometry><box size="0.0192 0.0148 0.024"/></geometry>
+      <origin xyz="0 0.022 0.0047" rpy="0 0 0"/>
+      <geometry><box size="0.0192 0.024 0.0148"/></geometry>
     </collision>
   </link>
   <link name="thtip">
