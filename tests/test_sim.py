@@ -175,3 +175,23 @@ def test_penetration_depth_matches_the_direct_half_space_test_in_chunks(monkeypa
     assert got.shape == (50, 100)
     np.testing.assert_array_equal(got.reshape(-1), direct)
     assert (direct > 0).sum() > 200  # the test points do reach inside both parts
+
+
+def test_giving_up_on_a_lost_object_changes_no_success():
+    """``give_up_beyond_m`` (synthesis only) ends failing trials early; a held grasp is simulated
+    in full, so its result is the same to the bit."""
+    name, shape, radius, gap, roll = CLEAR_GRASPS[0]
+    mesh = trimesh.creation.cylinder(radius=radius, height=0.12, sections=32)
+    obj = SimpleNamespace(name=shape, mesh=mesh, convex_parts=[mesh])
+    hand = load_hand(name)
+    held = rolled(side_palm(radius + gap), roll)
+    q_held = close_until_contact(hand, part_planes(obj.convex_parts), held[None])[0]
+    palms = np.stack([held, side_palm(0.2 + radius)])  # the second touches nothing: the pushes carry it off
+    qs = np.stack([q_held, hand.open_q])
+    roots = hand.root_pose_from_palm(torch.as_tensor(palms)).numpy()
+    ev = GraspEvaluator(hand, obj)
+    full, early = ev.run(qs, roots), ev.run(qs, roots, give_up_beyond_m=0.10)
+    assert full[0].success and early[0].success
+    assert early[0].final_displacement_m == full[0].final_displacement_m
+    assert not full[1].success and not early[1].success
+    assert 0.10 < early[1].final_displacement_m < full[1].final_displacement_m  # stopped soon after 10 cm

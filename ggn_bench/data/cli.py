@@ -25,6 +25,7 @@ def synth_command(
     per_object: Annotated[int, typer.Option("--per-object", "-n", help="Validated grasps wanted per (hand, object).")] = 100,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (one pair each, one torch thread).")] = 1,
     seed: Annotated[int, typer.Option("--seed")] = 0,
+    recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser) or 'dexgraspnet' (150 steps).")] = "fast",
     batch: Annotated[int, typer.Option("--batch", help="Candidates optimised per round.")] = 128,
     steps: Annotated[int | None, typer.Option("--steps", help="Annealing steps per round.")] = None,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds per pair before giving up on the count.")] = 8,
@@ -32,13 +33,17 @@ def synth_command(
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
 ) -> None:
-    """Synthesize validated grasps: optimise (DexGraspNet energy), simulate, keep successes."""
+    """Synthesize validated grasps: make candidates (a recipe), simulate, keep successes."""
     from ggn_bench.data.runner import SynthJob, run_synthesis
-    from ggn_bench.data.synth import SynthConfig
+    from ggn_bench.data.synth import RECIPES
+    from ggn_bench.errors import GGNError
     from ggn_bench.hands import hand_names
     from ggn_bench.objects import resolve_object_set
 
-    cfg = SynthConfig(per_object=per_object, batch=batch, max_rounds=max_rounds, contact_rule=contact_rule)
+    if recipe not in RECIPES:
+        raise GGNError(f"unknown recipe '{recipe}'; choose one of {', '.join(RECIPES)}")
+    cfg = dataclasses.replace(RECIPES[recipe](), per_object=per_object, batch=batch, max_rounds=max_rounds,
+                              contact_rule=contact_rule)
     if steps is not None:
         cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
     job = SynthJob(hands=tuple(hand_names(hands)), objects=tuple(resolve_object_set(objects)), out=out,
@@ -81,6 +86,56 @@ def synth_command(
                   f"({summary.candidates / minutes:.0f} candidates/min, {summary.kept / minutes:.0f} validated/min)")
 
 
+@app.command("bench")
+def bench_command(
+    recipes: Annotated[str, typer.Option("--recipes", help="Comma list of recipes (fast, approach, dexgraspnet).")] = "fast",
+    hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = "allegro,shadow,barrett",
+    objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
+    per_object: Annotated[int, typer.Option("--per-object", "-n")] = 30,
+    workers: Annotated[int, typer.Option("--workers", "-j")] = 2,
+    out: Annotated[Path | None, typer.Option("--out", help="Keep the datasets here (default: a temporary folder).")] = None,
+    as_json: Annotated[Path | None, typer.Option("--json", help="Also write the rows to this JSON file.")] = None,
+) -> None:
+    """Synthesis throughput per recipe and hand: validated grasps per minute, pass rate, diversity."""
+    import tempfile
+
+    from ggn_bench.data.bench import bench, prepare, table
+    from ggn_bench.data.synth import RECIPES
+    from ggn_bench.errors import GGNError
+    from ggn_bench.objects import resolve_object_set
+
+    names = recipes.split(",")
+    for r in names:
+        if r not in RECIPES:
+            raise GGNError(f"unknown recipe '{r}'; choose one of {', '.join(RECIPES)}")
+    object_names = resolve_object_set(objects)
+    console.print(f"processing {len(object_names)} objects (not timed)")
+    prepare(object_names)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        root = out or Path(tmp)
+        for recipe in names:
+            for hand in hands.split(","):
+                rows.append(bench(recipe, hand, object_names, per_object, workers, root))
+                console.print(f"{recipe} / {hand}: {rows[-1]['validated_per_min']:.0f} validated/min")
+    print(table(rows))
+    if as_json:
+        as_json.write_text(json.dumps(rows, indent=2) + "\n")
+
+
+@app.command("merge")
+def merge_command(
+    shards: Annotated[list[Path], typer.Argument(help="Shard folders (each from `ggn-bench data synth`).")],
+    out: Annotated[Path, typer.Option("--out", help="Dataset folder to create or extend.")],
+) -> None:
+    """Merge synthesis shards into one dataset (same config and seed; checked before writing)."""
+    from ggn_bench.data.merge import merge_datasets
+
+    s = merge_datasets(shards, out)
+    console.print(f"{out}: {s.pairs_added} pairs ({s.grasps_added} grasps) added from {len(s.shards)} shards, "
+                  f"{s.pairs_present} already there")
+
+
 @app.command("import-cmap")
 def import_cmap_command(
     path: Annotated[Path, typer.Argument(help="CMapDataset file, e.g. cmap_dataset.pt.")],
@@ -115,13 +170,15 @@ def stats_command(
     out = Console()
     table = Table(title=f"{root}: {st['grasps']} grasps")
     for col in ("hand", "objects", "grasps", "per object min/med/max", "sim success", "pen mm mean/max",
-                "pass rate", "source"):
+                "pass rate", "std transl cm / rot rad / joints rad", "source"):
         table.add_column(col)
     for h in st["hands"]:
         table.add_row(h["hand"], str(h["objects"]), str(h["grasps"]),
                       f"{h['per_object_min']}/{h['per_object_median']:g}/{h['per_object_max']}",
                       _pct(h["sim_success_pct"]), f"{_num(h['penetration_mm_mean'])}/{_num(h['penetration_mm_max'])}",
-                      _pct(h["pass_rate_pct"]), h["source"])
+                      _pct(h["pass_rate_pct"]),
+                      f"{_num(h['diversity_translation_cm'])} / {_num(h['diversity_rotation_rad'], 3)} / "
+                      f"{_num(h['diversity_joints_rad'], 3)}", h["source"])
     out.print(table)
     if by_object:
         t = Table()
@@ -137,5 +194,5 @@ def _pct(v: float | None) -> str:
     return "-" if v is None else f"{v:.1f}%"
 
 
-def _num(v: float | None) -> str:
-    return "-" if v is None else f"{v:.2f}"
+def _num(v: float | None, digits: int = 2) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"

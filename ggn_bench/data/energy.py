@@ -9,7 +9,12 @@ E = E_fc + w_dis E_dis + w_pen E_pen + w_spen E_spen + w_joint E_joint, per gras
 * E_pen: sum over hand surface points of their depth inside the object (the SDF);
 * E_spen: self-penetration, a sphere proxy: for points of different fingers closer than
   ``SPEN_MARGIN``, the overlap;
-* E_joint: distance of each joint beyond its limits.
+* E_joint: distance of each joint beyond its limits;
+* E_opp (not DexGraspNet's; weight 0 unless a recipe sets it): thumb-finger opposition,
+  (1 + n_t . n_f) / 2 for the mean surface normal n_t at the thumb's chosen contacts and n_f at
+  the other fingers' (unit vectors): 0 when they face each other across the object, 1 when
+  they push the same way or when either side has no contact. Barrett's synthesis failures are
+  objects thrown out by the squeeze when every contact pushes from one side.
 
 A grasp state is one row ``[palm translation (3), palm 6D rotation (6), q (J)]`` with the
 canonical palm frame in the object frame, plus ``n_contact`` indices into the hand's contact
@@ -28,7 +33,7 @@ from ggn_bench.errors import GGNError
 from ggn_bench.geometry import rot6d_to_matrix
 from ggn_bench.hands.model import HandModel
 
-TERMS = ("fc", "dis", "pen", "spen", "joint")
+TERMS = ("fc", "dis", "pen", "spen", "joint", "opp")
 SPEN_MARGIN = 0.01  # m between surface points of different fingers
 PEN_POINTS_PER_LINK = 16
 SPEN_POINTS_PER_LINK = 4
@@ -42,6 +47,7 @@ class EnergyWeights:
     pen: float = 100.0
     spen: float = 10.0
     joint: float = 1.0
+    opp: float = 0.0  # not DexGraspNet's: thumb-finger opposition
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,7 @@ class HandGeometry:
     cand_link: torch.Tensor  # (C,) index into hand.link_names
     cand_local: torch.Tensor  # (C, 3) in the link frame
     cand_finger: torch.Tensor  # (C,) index into hand.spec.fingers, -1 on the palm
+    cand_thumb: torch.Tensor  # (C,) bool: on a thumb (``thumb_fingers``)
     node_link: torch.Tensor  # (N,) graph node -> link index
     pen_link: torch.Tensor  # (K,) links with geometry
     pen_local: torch.Tensor  # (K, P, 3) surface points per such link
@@ -86,6 +93,7 @@ class HandGeometry:
                 if name in members:
                     finger_of_node[k] = fi
         cand_finger = [finger_of_link.get(lk, -1) for lk, pts in cands.items() for _ in pts]
+        thumbs = thumb_fingers(hand)
         has_geometry = np.abs(g.node_points).sum(axis=(1, 2)) > 0
         spen_nodes = np.flatnonzero((finger_of_node >= 0) & has_geometry)
         spen_node = np.repeat(spen_nodes, SPEN_POINTS_PER_LINK)
@@ -96,6 +104,7 @@ class HandGeometry:
             cand_link=torch.as_tensor(cand_link, dtype=torch.long),
             cand_local=t(cand_local),
             cand_finger=torch.as_tensor(cand_finger, dtype=torch.long),
+            cand_thumb=torch.as_tensor([f in thumbs for f in cand_finger], dtype=torch.bool),
             node_link=torch.as_tensor(g.node_link_index, dtype=torch.long),
             pen_link=torch.as_tensor(g.node_link_index[has_geometry], dtype=torch.long),
             pen_local=t(g.node_points[has_geometry, :PEN_POINTS_PER_LINK]),
@@ -106,6 +115,25 @@ class HandGeometry:
             lower=t(hand.lower),
             upper=t(hand.upper),
         )
+
+
+def thumb_fingers(hand: HandModel) -> list[int]:
+    """Indices of the fingers named as thumbs in the spec (Barrett's is 'finger3 (thumb)')."""
+    return [i for i, f in enumerate(hand.spec.fingers) if "thumb" in f.name.lower()]
+
+
+def opposition(normals: torch.Tensor, thumb: torch.Tensor, finger: torch.Tensor) -> torch.Tensor:
+    """E_opp (B,) of contact normals (B, n, 3), masks (B, n) of thumb / other-finger contacts."""
+
+    def side(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        m = (normals * mask[..., None]).sum(dim=1)
+        norm = m.norm(dim=1, keepdim=True)
+        return m / norm.clamp_min(1e-9), norm[:, 0] > 1e-9
+
+    n_t, has_t = side(thumb.to(normals.dtype))
+    n_f, has_f = side(finger.to(normals.dtype))
+    e = 0.5 * (1.0 + (n_t * n_f).sum(dim=1))
+    return torch.where(has_t & has_f, e, torch.ones_like(e))
 
 
 CONTACT_RULES = ("any", "per_finger")
@@ -212,6 +240,9 @@ def grasp_energy(hand: HandModel, geo: HandGeometry, sdf: SDFQuery, pose: torch.
     e_spen = (torch.relu(SPEN_MARGIN - dd) * geo.spen_pairs).sum(dim=(1, 2)) / 2
 
     e_joint = (torch.relu(q - geo.upper) + torch.relu(geo.lower - q)).sum(dim=1)
-    terms = {"fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joint": e_joint}
-    total = e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joint * e_joint
+    on_thumb = geo.cand_thumb[contacts]
+    e_opp = opposition(normal, on_thumb, ~on_thumb & (geo.cand_finger[contacts] >= 0))
+    terms = {"fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joint": e_joint, "opp": e_opp}
+    total = (e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joint * e_joint
+             + weights.opp * e_opp)
     return Energy(total, terms)

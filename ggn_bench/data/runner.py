@@ -105,11 +105,17 @@ class _Inline:
 
 
 # ---- parent side ------------------------------------------------------------------------------
+# How many grasps a pair wants is not how they are made: one dataset may hold 100 per pair on
+# some objects and 30 on others (each pair's report records its own ``wanted``).
+QUANTITY_KEYS = ("per_object", "max_rounds")
+
+
 def _as_read(config: dict[str, Any]) -> dict[str, Any]:
     try:
-        return json.loads(json.dumps(SynthConfig.from_dict(config).to_dict()))
+        config = json.loads(json.dumps(SynthConfig.from_dict(config).to_dict()))
     except TypeError:  # a field this version does not know: certainly another config
-        return config
+        pass
+    return {k: v for k, v in config.items() if k not in QUANTITY_KEYS}
 
 
 def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
@@ -118,7 +124,7 @@ def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
     old = ds.manifest()
     config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
     # read the old config through SynthConfig, so that a field added later at its default matches
-    if old.get("config") and _as_read(old["config"]) != config:
+    if old.get("config") and _as_read(old["config"]) != _as_read(config):
         raise GGNError(f"{ds.manifest_path}: this dataset was made with another synthesis config; "
                        "use a new --out folder (or delete it) to change settings")
     return {

@@ -67,6 +67,10 @@ class FingerSettler:
                     self.node_finger[k] = fi
         self.n_fingers = len(hand.spec.fingers)
 
+    def touching(self, q: np.ndarray, root_T: torch.Tensor, sdf: SDFQuery) -> np.ndarray:
+        """(n, fingers) bool: does any link of the finger touch or enter the object at ``q``?"""
+        return self._touching(np.asarray(q, dtype=np.float64), torch.as_tensor(root_T, dtype=torch.float64), sdf)
+
     @torch.no_grad()
     def _touching(self, q: np.ndarray, root: torch.Tensor, sdf: SDFQuery) -> np.ndarray:
         """(n, fingers): does any link of the finger touch or enter the object?"""

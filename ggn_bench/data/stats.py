@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ggn_bench.data.format import GraspDataset
+from ggn_bench.diversity import grasp_diversity
 from ggn_bench.errors import GGNError
 
 
@@ -46,7 +47,8 @@ def dataset_stats(root: Path) -> dict[str, Any]:
         sel = [r for r in rows if r["hand"] == hand]
         n = sorted(r["grasps"] for r in sel)
         total = sum(n)
-        df = ds.load_all([hand], ["sim_success", "penetration_mm", "source"])
+        df = ds.load_all([hand], ["sim_success", "penetration_mm", "source", "palm_pose", "q"])
+        div = grasp_diversity(df["palm_pose"].tolist(), df["q"].tolist())
         reps = [reports.get(f"{hand}/{r['object']}", {}) for r in sel]
         judged = sum(p.get("filtered", 0) + p.get("simulated", 0) for p in reps)
         hands.append({
@@ -60,5 +62,9 @@ def dataset_stats(root: Path) -> dict[str, Any]:
             "pass_rate_pct": 100.0 * sum(p.get("validated", 0) for p in reps) / judged if judged else None,
             "candidates": sum(p.get("candidates", 0) for p in reps) or None,
             "source": ",".join(sorted(set(df["source"]))),
+            # DRO-Grasp-style spread of the stored grasps, pooled over objects (ggn_bench/diversity.py)
+            "diversity_translation_cm": _clean(div.translation_cm),
+            "diversity_rotation_rad": _clean(div.rotation_rad),
+            "diversity_joints_rad": _clean(div.joints_rad),
         })
     return {"root": str(root), "grasps": sum(h["grasps"] for h in hands), "hands": hands, "pairs": rows}

@@ -4,14 +4,29 @@ Per (hand, object), in rounds until ``per_object`` grasps are validated or ``max
 reached:
 
 1. ``batch`` initial states around the object's convex hull (``initialization``);
-2. DexGraspNet's annealing on the energy of ``energy`` over the object's SDF (``optimizer``);
+2. DexGraspNet's annealing on the energy of ``energy`` over the object's SDF (``optimizer``),
+   ``annealing.steps`` of it (0: none);
 3. every finger closed onto the object from where the optimiser left it (``settle``): the
    protocol's squeeze moves a joint only 15 % of its range, so a hovering finger never helps;
-4. a free filter: penetration by the SDF <= ``max_penetration_mm`` (+ the SDF's error): a
+4. free filters: penetration by the SDF <= ``max_penetration_mm`` (+ the SDF's error): a
    deeper candidate would be discarded after its trial anyway (the trial measures the exact
-   depth into the convex parts, which decides);
+   depth into the convex parts, which decides); and, where the recipe asks, the thumb and at
+   least ``min_fingers_touching`` fingers touching the object after settling;
 5. the protocol's perturbation test (``GraspEvaluator``, default ``Protocol``), in candidate
-   order, stopping once the pair has enough.
+   order, stopping once the pair has enough; with ``give_up_beyond_m`` a trial whose object
+   has left the hand ends there (a failure either way; a success is always simulated in full).
+
+Recipes (``RECIPES``):
+
+* ``dexgraspnet``: the optimiser above, 150 steps (what ``SynthConfig()`` is);
+* ``approach``: no optimisation at all: palms placed 0-15 mm off the hull facing it, every
+  finger closed onto the object, candidates without the thumb and a second finger touching
+  dropped, trials of lost objects given up early;
+* ``fast`` (the default): ``approach`` plus 30 annealing steps with one contact per finger and
+  the thumb-finger opposition term (``energy.py``), which lifts Allegro's and Shadow's pass rates.
+
+On the training objects ``fast`` keeps 5-30 times more grasps per minute than ``dexgraspnet``
+(docs/data.md): the simulator, not the optimiser, sets the pace.
 
 Every random draw comes from the pair's seed (``pair_seed(seed, hand, object)``, as in
 ``ggn-bench run``) and the round number, and torch runs on one thread, so a pair's grasps do
@@ -39,6 +54,7 @@ from ggn_bench.data.energy import (
     HandGeometry,
     grasp_energy,
     palm_matrix,
+    thumb_fingers,
 )
 from ggn_bench.data.format import GRASP_SCHEMA
 from ggn_bench.data.initialization import InitParams, initial_states
@@ -70,6 +86,11 @@ class SynthConfig:
     weights: EnergyWeights = field(default_factory=lambda: EnergyWeights(pen=1000.0))
     settle: bool = True
     max_penetration_mm: float = 5.0
+    # free filters after settling (0 / False: none, as DexGraspNet); a hand without a thumb skips that one
+    min_fingers_touching: int = 0
+    thumb_touching: bool = False
+    give_up_beyond_m: float | None = None  # GraspEvaluator.run: end a trial once the object is this far
+    hopeless_rounds: int | None = None  # a pair with no grasp after this many rounds stops (its hand cannot hold it)
     sdf_resolution: int = DEFAULT_RESOLUTION
     protocol: Protocol = field(default_factory=Protocol)
 
@@ -91,15 +112,33 @@ class SynthConfig:
         return cls(**d)
 
 
+def approach_recipe() -> SynthConfig:
+    """No optimiser: the hand approaches the hull and closes (measured in docs/data.md)."""
+    return SynthConfig(annealing=AnnealingParams(steps=0), init=InitParams(distance=(0.0, 0.015), bend=(0.0, 0.1)),
+                       min_fingers_touching=2, thumb_touching=True, give_up_beyond_m=0.10, hopeless_rounds=2)
+
+
+def fast_recipe() -> SynthConfig:
+    """``approach``'s start, then 30 annealing steps with one contact per finger and the opposition
+    term: the default (docs/data.md)."""
+    return dataclasses.replace(approach_recipe(), annealing=AnnealingParams(steps=30), contact_rule="per_finger",
+                               weights=EnergyWeights(pen=1000.0, opp=1.0))
+
+
+RECIPES: dict[str, Callable[[], SynthConfig]] = {"fast": fast_recipe, "approach": approach_recipe,
+                                                 "dexgraspnet": SynthConfig}
+
+
 @dataclass
 class PairReport:
     """What one (hand, object) cost and yielded."""
 
     hand: str
     object: str
+    wanted: int = 0  # per_object when the pair was synthesized
     rounds: int = 0
     candidates: int = 0  # optimised
-    filtered: int = 0  # rejected by the cheap filter before simulation
+    filtered: int = 0  # rejected by the free filters before simulation
     simulated: int = 0
     validated: int = 0  # simulated successes within the penetration limit
     kept: int = 0  # validated grasps stored (at most per_object)
@@ -125,6 +164,7 @@ class Candidates:
     root_T: np.ndarray  # (n, 4, 4)
     penetration_mm: np.ndarray  # (n,) from the SDF (the trial measures it exactly)
     energy: Energy  # of the stored (settled) state
+    touching: np.ndarray  # (n, fingers) bool: the finger touches the object after settling
 
 
 def _round_seed(seed: int, round_index: int) -> tuple[np.random.Generator, torch.Generator]:
@@ -146,6 +186,7 @@ class PairSynthesizer:
         self.hull = trimesh.util.concatenate(list(obj.convex_parts)).convex_hull
         self.evaluator = GraspEvaluator(hand, obj, cfg.protocol)
         self.settler = FingerSettler(hand)
+        self.thumbs = thumb_fingers(hand)
         self._hand_hash = hand.spec.content_hash()
 
     def energy_fn(self, pose: torch.Tensor, contacts: torch.Tensor):
@@ -162,7 +203,7 @@ class PairSynthesizer:
         """One round: optimise ``n`` states, settle the fingers, measure penetration."""
         hand, cfg = self.hand, self.cfg
         rng, gen = _round_seed(seed, round_index)
-        res = self.optimise(n, rng, gen)
+        res = self.optimise(n, rng, gen)  # steps = 0: the initial states as they are
         pose = res.pose.detach().double()
         palm_T = palm_matrix(pose)
         root_T = hand.root_pose_from_palm(palm_T).numpy()
@@ -173,7 +214,17 @@ class PairSynthesizer:
             energy = self.energy_fn(torch.cat([pose[:, :9], torch.as_tensor(q)], dim=1).float(), res.contacts)
             pts = hand.surface_points(torch.as_tensor(q), torch.as_tensor(root_T)).float()
             depth_mm = 1000.0 * self.sdf.depth(pts).flatten(1).amax(dim=1).double().numpy()
-        return Candidates(matrix_to_pose(palm_T.numpy()), q, root_T, depth_mm, energy)
+        touching = self.settler.touching(q, torch.as_tensor(root_T), self.sdf)
+        return Candidates(matrix_to_pose(palm_T.numpy()), q, root_T, depth_mm, energy, touching)
+
+    def passes_filters(self, c: Candidates) -> np.ndarray:
+        """(n,) bool: worth a trial (step 4 of the module docstring)."""
+        cfg = self.cfg
+        ok = c.penetration_mm <= cfg.max_penetration_mm + PREFILTER_SLACK_MM
+        ok &= c.touching.sum(axis=1) >= cfg.min_fingers_touching
+        if cfg.thumb_touching and self.thumbs:
+            ok &= c.touching[:, self.thumbs].any(axis=1)
+        return ok
 
     def row(self, c: Candidates, i: int, trial) -> dict[str, Any]:
         return {
@@ -189,15 +240,17 @@ class PairSynthesizer:
         """Rounds until ``per_object`` grasps are validated or ``max_rounds`` is used up."""
         cfg, hand, obj = self.cfg, self.hand, self.obj
         emit = progress or (lambda event: None)
-        report = PairReport(hand.name, obj.name)
+        report = PairReport(hand.name, obj.name, wanted=cfg.per_object)
         kept: list[dict[str, Any]] = []
         for r in range(cfg.max_rounds):
             if len(kept) >= cfg.per_object:
                 break
+            if cfg.hopeless_rounds is not None and r >= cfg.hopeless_rounds and not kept:
+                break
             n = cfg.batch  # a step costs about the same for 16 or 128 states; trials stop when enough
             t0 = time.perf_counter()
             c = self.candidates(n, r, seed)
-            passes = c.penetration_mm <= cfg.max_penetration_mm + PREFILTER_SLACK_MM
+            passes = self.passes_filters(c)
             report.rounds += 1
             report.candidates += n
             report.filtered += int((~passes).sum())
@@ -209,7 +262,7 @@ class PairSynthesizer:
                     break
                 idx = todo[k:k + SIM_CHUNK]
                 t1 = time.perf_counter()
-                trials = self.evaluator.run(c.q[idx], c.root_T[idx])
+                trials = self.evaluator.run(c.q[idx], c.root_T[idx], cfg.give_up_beyond_m)
                 report.simulated += len(idx)
                 report.simulate_s += time.perf_counter() - t1
                 good = [(i, t) for i, t in zip(idx, trials) if t.success and t.penetration_mm <= cfg.max_penetration_mm]

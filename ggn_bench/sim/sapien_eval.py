@@ -40,6 +40,9 @@ with warnings.catch_warnings():
     import sapien
 
 
+GIVE_UP_CHECK = 20  # simulator steps between the distance checks of ``give_up_beyond_m``
+
+
 class SimObject(TypingProtocol):
     """What the simulator needs of an object (ObjectAsset satisfies it)."""
 
@@ -186,10 +189,19 @@ class GraspEvaluator:
                                        torch.as_tensor(root_T, dtype=torch.float64)).numpy()
         return penetration_depth(pts, self._planes).reshape(len(q), -1).max(axis=1) * 1000.0
 
-    def run(self, q: np.ndarray, root_T: np.ndarray) -> list[TrialResult]:
-        """Trials for grasps q (n, J) with root-link poses root_T (n, 4, 4) in the object frame."""
+    def run(self, q: np.ndarray, root_T: np.ndarray, give_up_beyond_m: float | None = None) -> list[TrialResult]:
+        """Trials for grasps q (n, J) with root-link poses root_T (n, 4, 4) in the object frame.
+
+        ``give_up_beyond_m`` (synthesis only, never the benchmark): end a trial as a failure once
+        the object is that far from where the squeeze left it, checked every ``GIVE_UP_CHECK``
+        steps. Such a trial's row keeps the distance reached, not the final one. A lost object
+        does not come back: of 230 successes (approach candidates, three hands, 8 training
+        objects) none moved more than 20.4 mm during the pushes, while 98.9 % of 730 failures
+        passed 10 cm, most within the first push (``docs/data.md``)."""
         q = np.asarray(q, dtype=np.float64).reshape(-1, self.hand.dof)
         root_T = np.asarray(root_T, dtype=np.float64).reshape(-1, 4, 4)
+        if not len(q):
+            return []
         p = self.protocol
         outer, inner, _ = squeeze_targets(self.hand, q, root_T, p.outer_fraction, p.inner_fraction)
         full_outer = self.hand.full_q(torch.as_tensor(outer)).numpy()
@@ -198,7 +210,7 @@ class GraspEvaluator:
         results = []
         for i in range(len(q)):
             try:
-                results.append(self._trial(q[i], root_T[i], full_outer[i], full_inner[i], pen[i]))
+                results.append(self._trial(q[i], root_T[i], full_outer[i], full_inner[i], pen[i], give_up_beyond_m))
             except SimulatorError as exc:
                 results.append(failed_trial(str(exc)))
             except (AssertionError, RuntimeError) as exc:  # PhysX/SAPIEN refusing a scene
@@ -206,7 +218,7 @@ class GraspEvaluator:
                                             f"{type(exc).__name__}: {exc}"))
         return results
 
-    def _trial(self, q, root_T, full_outer, full_inner, pen) -> TrialResult:
+    def _trial(self, q, root_T, full_outer, full_inner, pen, give_up_beyond_m=None) -> TrialResult:
         """One grasp: squeeze, then the six pushes, in a fresh scene."""
         p = self.protocol
         names = self.hand.movable_joint_names
@@ -223,15 +235,23 @@ class GraspEvaluator:
         after_squeeze = np.asarray(body.entity.pose.p, dtype=np.float64)
         contacts = self._contact_links(scene, body)
         force = p.force_per_mass * body.mass
+        gave_up = False
         for direction in p.push_directions:
             f = (force * np.asarray(direction, dtype=np.float32)).astype(np.float32)
-            for _ in range(p.push_steps * p.substeps):
+            for step in range(p.push_steps * p.substeps):
                 body.add_force_torque(f, np.zeros(3, dtype=np.float32))
                 scene.step()
+                if give_up_beyond_m is not None and step % GIVE_UP_CHECK == GIVE_UP_CHECK - 1:
+                    away = np.asarray(body.entity.pose.p, dtype=np.float64) - after_squeeze
+                    gave_up = not float(np.linalg.norm(away)) <= give_up_beyond_m  # NaN gives up too
+                    if gave_up:
+                        break
+            if gave_up:
+                break
         end = np.asarray(body.entity.pose.p, dtype=np.float64)
         final = float(np.linalg.norm(end - after_squeeze))
         squeeze = float(np.linalg.norm(after_squeeze - start))
-        ok = bool(np.isfinite(final) and final <= p.threshold_m)
+        ok = bool(np.isfinite(final) and final <= p.threshold_m and not gave_up)
         if p.max_penetration_mm is not None:
             ok = ok and pen <= p.max_penetration_mm
         return TrialResult(

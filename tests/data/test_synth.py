@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import pandas as pd
 import pytest
@@ -44,7 +45,7 @@ def test_synthesized_set_passes_the_simulation(synth_set):
     assert len(df) == CFG.per_object and df["sim_success"].all()
     assert (df["penetration_mm"] <= CFG.max_penetration_mm).all()
     terms = json.loads(df["energy_terms"].iloc[0])
-    assert set(terms) == {"fc", "dis", "pen", "spen", "joint"}
+    assert set(terms) == {"fc", "dis", "pen", "spen", "joint", "opp"}
     manifest = GraspDataset(out).manifest()
     assert manifest["pairs"][f"{HAND}/{OBJECT}"]["kept"] == CFG.per_object
     st = dataset_stats(out)
@@ -70,7 +71,20 @@ def test_resume_skips_finished_pairs(synth_set):
 def test_a_different_config_into_the_same_folder_is_refused(synth_set):
     out, _ = synth_set
     with pytest.raises(GGNError, match="another synthesis config"):
-        run_synthesis(_job(out, config=dataclasses.replace(CFG, per_object=7)))
+        run_synthesis(_job(out, config=dataclasses.replace(CFG, batch=25)))
+
+
+def test_a_different_count_per_object_extends_the_same_set(synth_set, tmp_path):
+    """How many grasps a pair wants is not how they are made: 100 on some objects, 30 on others."""
+    out, _ = synth_set
+    more = tmp_path / "more"
+    shutil.copytree(out, more)
+    s = run_synthesis(SynthJob(hands=(HAND,), objects=(OBJECT, "proc40/sphere_medium"), out=more,
+                               config=dataclasses.replace(CFG, per_object=3)))
+    assert s.pairs_done_before == 1 and len(s.reports) == 1
+    pairs = GraspDataset(more).manifest()["pairs"]
+    assert pairs[f"{HAND}/{OBJECT}"]["wanted"] == CFG.per_object
+    assert pairs[f"{HAND}/proc40/sphere_medium"]["wanted"] == 3
 
 
 def test_a_manifest_from_before_a_config_field_existed_still_resumes(synth_set):
@@ -128,3 +142,43 @@ def test_two_workers_give_the_same_files_as_one(synth_set, tmp_path):
     a = pd.read_parquet(GraspDataset(out).path(HAND, OBJECT))
     b = pd.read_parquet(GraspDataset(tmp_path / "two").path(HAND, OBJECT))
     pd.testing.assert_frame_equal(a, b)
+
+
+def test_shards_merge_into_the_set_one_run_makes(synth_set, tmp_path):
+    """Two shards (other objects each) merge byte for byte into what one run writes."""
+    out, _ = synth_set
+    other = "proc40/sphere_medium"
+    run_synthesis(SynthJob(hands=(HAND,), objects=(other,), out=tmp_path / "shard-b", config=CFG))
+    cli_main(["data", "merge", str(out), str(tmp_path / "shard-b"), "--out", str(tmp_path / "merged")])
+    merged = GraspDataset(tmp_path / "merged")
+    assert {(p.hand, p.object) for p in merged.pairs()} == {(HAND, OBJECT), (HAND, other)}
+    assert merged.path(HAND, OBJECT).read_bytes() == GraspDataset(out).path(HAND, OBJECT).read_bytes()
+    assert set(merged.manifest()["pairs"]) == {f"{HAND}/{OBJECT}", f"{HAND}/{other}"}
+    # the merged set resumes like one run: nothing left to do
+    assert run_synthesis(SynthJob(hands=(HAND,), objects=(OBJECT, other), out=tmp_path / "merged",
+                                  config=CFG)).reports == []
+
+
+def test_a_corrupt_shard_is_refused_naming_the_file(synth_set, tmp_path, capsys):
+    out, _ = synth_set
+    bad = tmp_path / "bad-shard"
+    shutil.copytree(out, bad)
+    path = GraspDataset(bad).path(HAND, OBJECT)
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["data", "merge", str(bad), "--out", str(tmp_path / "merged")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "corrupt grasp file" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "merged").exists()  # nothing written
+
+
+def test_shards_with_another_config_are_refused(synth_set, tmp_path):
+    from ggn_bench.data.merge import merge_datasets
+
+    out, _ = synth_set
+    run_synthesis(SynthJob(hands=(HAND,), objects=("proc40/sphere_medium",), out=tmp_path / "b",
+                           config=dataclasses.replace(CFG, batch=16)))
+    with pytest.raises(GGNError, match="another synthesis config or seed"):
+        merge_datasets([out, tmp_path / "b"], tmp_path / "merged")
