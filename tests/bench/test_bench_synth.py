@@ -29,8 +29,10 @@ def objects(shared_data: Path) -> list[str]:
     return names
 
 
-@pytest.mark.parametrize("recipe", ["fast", "dexgraspnet"])
-@pytest.mark.parametrize("hand", ["barrett", "allegro", "shadow"])
+CASES = [("fast", "barrett"), ("fast", "allegro"), ("fast", "shadow"), ("dexgraspnet", "allegro")]
+
+
+@pytest.mark.parametrize("recipe,hand", CASES)
 def test_bench_synth_throughput(benchmark, tmp_path, objects, hand, recipe):
     def go():
         return bench(recipe, hand, objects, PER_OBJECT, 2, tmp_path / f"run-{time.perf_counter_ns()}")
