@@ -129,6 +129,14 @@ def test_stats_cli_json(synth_set, capsys):
     cli_main(["data", "stats", str(out), "--json"])
     doc = json.loads(capsys.readouterr().out)
     assert doc["hands"][0]["hand"] == HAND and doc["pairs"][0]["grasps"] == CFG.per_object
+    # diversity as the report computes it, of the stored grasps
+    from ggn_bench.report import grasp_diversity
+
+    df = GraspDataset(out).load(HAND, OBJECT)
+    d = grasp_diversity(df["palm_pose"].tolist(), df["q"].tolist())
+    h = doc["hands"][0]
+    assert h["diversity_translation_cm"] == pytest.approx(d.translation_cm) and d.translation_cm > 0
+    assert h["diversity_joints_rad"] == pytest.approx(d.joints_rad) and d.joints_rad > 0
     cli_main(["data", "stats", str(out), "--by-object"])
     assert "cube" in capsys.readouterr().out
 
