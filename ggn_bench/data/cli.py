@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -15,6 +16,7 @@ from rich.table import Table
 app = typer.Typer(help="Grasp datasets: synthesize (any hand), import CMapDataset, statistics.",
                   no_args_is_help=True, add_completion=False)
 console = Console(stderr=True, highlight=False)
+LOG_EVERY_S = 60.0  # plain progress lines when stderr is a file (nohup, CI logs)
 
 
 @app.command("synth")
@@ -51,7 +53,19 @@ def synth_command(
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("validated"),
                TextColumn("{task.fields[cand_rate]:.0f} cand/min"), TextColumn("{task.fields[valid_rate]:.0f} valid/min"),
                TextColumn("pass {task.fields[pass_rate]}"), TimeElapsedColumn())
-    state = {"cand": 0, "sim": 0, "valid": 0}
+    state = {"cand": 0, "sim": 0, "valid": 0, "pairs": 0, "todo": 0, "kept": 0, "logged": float("-inf")}
+    plain = not console.is_terminal  # nohup or CI log: a live bar never redraws there, so print lines
+
+    def log_line(elapsed: float) -> None:
+        now = time.monotonic()
+        if now - state["logged"] < LOG_EVERY_S and state["pairs"] < state["todo"]:
+            return
+        state["logged"] = now
+        left = elapsed / state["pairs"] * (state["todo"] - state["pairs"])
+        console.print(f"progress: {state['pairs']}/{state['todo']} pairs, {state['kept']} grasps kept "
+                      f"({state['kept'] / max(elapsed, 1e-9) * 60:.0f}/min), elapsed {elapsed / 60:.1f}m, "
+                      f"remaining {left / 60:.1f}m")
+
     with Progress(*columns, console=console, transient=False) as bar:
         task = bar.add_task("synth", total=None, cand_rate=0.0, valid_rate=0.0, pass_rate="-")
 
@@ -61,6 +75,7 @@ def synth_command(
                 done = ev["pairs"] - ev["todo"]
                 console.print(f"dataset {out}: {ev['pairs']} (hand, object) pairs, {done} already done")
                 bar.update(task, total=ev["todo"] * ev["per_object"])
+                state["todo"] = ev["todo"]
                 return
             if kind == "optimised":
                 state["cand"] += ev["candidates"]
@@ -70,6 +85,10 @@ def synth_command(
                 bar.advance(task, ev["validated"])
             elif kind == "pair":  # a pair that stopped short frees its share of the bar
                 bar.update(task, total=(bar.tasks[0].total or 0) - (per_object - ev["kept"]))
+                state["pairs"] += 1
+                state["kept"] += ev["kept"]
+                if plain:
+                    log_line(bar.tasks[0].elapsed or 1e-9)
             else:
                 return
             minutes = max(bar.tasks[0].elapsed or 0.0, 1e-9) / 60

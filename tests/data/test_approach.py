@@ -112,3 +112,13 @@ def test_unknown_recipe_is_a_clear_error(tmp_path, capsys):
                   "--recipe", "magic"])
     assert exc.value.code == 2
     assert "unknown recipe 'magic'" in capsys.readouterr().err
+
+
+def test_synth_prints_progress_lines_into_a_log(tmp_path, capsys):
+    """Under nohup or CI a live bar never redraws: each finished pair may print one line."""
+    from ggn_bench.cli import main as cli_main
+
+    cli_main(["data", "synth", "--hands", "barrett", "--objects", OBJECT, "--per-object", "2",
+              "--out", str(tmp_path / "set")])
+    err = capsys.readouterr().err
+    assert "progress: 1/1 pairs, 2 grasps kept" in err, err
