@@ -190,3 +190,19 @@ def test_shards_with_another_config_are_refused(synth_set, tmp_path):
                            config=dataclasses.replace(CFG, batch=16)))
     with pytest.raises(GGNError, match="another synthesis config or seed"):
         merge_datasets([out, tmp_path / "b"], tmp_path / "merged")
+
+
+def test_overlapping_shards_with_other_grasps_are_refused(synth_set, tmp_path):
+    from ggn_bench.data.merge import merge_datasets
+
+    out, _ = synth_set
+    other = tmp_path / "other"
+    shutil.copytree(out, other)
+    df = GraspDataset(other).load(HAND, OBJECT)
+    df["q"] = df["q"].map(lambda q: [v + 1e-3 for v in q])
+    GraspDataset(other).write(HAND, OBJECT, df)
+    with pytest.raises(GGNError, match="also in .* with other grasps"):
+        merge_datasets([out, other], tmp_path / "merged")
+    assert not (tmp_path / "merged").exists()
+    # the same bytes twice is no conflict
+    assert merge_datasets([out, out], tmp_path / "same").pairs_added == 1
