@@ -17,7 +17,7 @@ from pathlib import Path
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.runner import SynthJob, run_synthesis
 from ggn_bench.data.sdf import load_sdf
-from ggn_bench.data.synth import RECIPES
+from ggn_bench.data.synth import recipe as recipe_config
 from ggn_bench.diversity import grasp_diversity
 from ggn_bench.objects import load_object
 
@@ -33,7 +33,7 @@ def prepare(objects: list[str]) -> None:
 
 def bench(recipe: str, hand: str, objects: list[str], per_object: int, workers: int, out: Path) -> dict:
     """One (recipe, hand): synthesize ``per_object`` grasps on each object into ``out``; one row."""
-    cfg = dataclasses.replace(RECIPES[recipe](), per_object=per_object)
+    cfg = dataclasses.replace(recipe_config(recipe), per_object=per_object)
     job = SynthJob(hands=(hand,), objects=tuple(objects), out=out / recipe / hand, config=cfg, workers=workers)
     t0 = time.perf_counter()
     summary = run_synthesis(job)

@@ -37,14 +37,11 @@ def synth_command(
 ) -> None:
     """Synthesize validated grasps: make candidates (a recipe), simulate, keep successes."""
     from ggn_bench.data.runner import SynthJob, run_synthesis
-    from ggn_bench.data.synth import RECIPES
-    from ggn_bench.errors import GGNError
+    from ggn_bench.data.synth import recipe as recipe_config
     from ggn_bench.hands import hand_names
     from ggn_bench.objects import resolve_object_set
 
-    if recipe not in RECIPES:
-        raise GGNError(f"unknown recipe '{recipe}'; choose one of {', '.join(RECIPES)}")
-    cfg = dataclasses.replace(RECIPES[recipe](), per_object=per_object, batch=batch, max_rounds=max_rounds,
+    cfg = dataclasses.replace(recipe_config(recipe), per_object=per_object, batch=batch, max_rounds=max_rounds,
                               contact_rule=contact_rule)
     if steps is not None:
         cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
@@ -119,14 +116,12 @@ def bench_command(
     import tempfile
 
     from ggn_bench.data.bench import bench, prepare, table
-    from ggn_bench.data.synth import RECIPES
-    from ggn_bench.errors import GGNError
+    from ggn_bench.data.synth import recipe as recipe_config
     from ggn_bench.objects import resolve_object_set
 
     names = recipes.split(",")
     for r in names:
-        if r not in RECIPES:
-            raise GGNError(f"unknown recipe '{r}'; choose one of {', '.join(RECIPES)}")
+        recipe_config(r)  # an unknown name fails here, before any object is processed
     object_names = resolve_object_set(objects)
     console.print(f"processing {len(object_names)} objects (not timed)")
     prepare(object_names)

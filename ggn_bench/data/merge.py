@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ggn_bench.data.format import GraspDataset
-from ggn_bench.data.runner import _as_read
+from ggn_bench.data.runner import config_identity
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import atomic_write
 
@@ -50,7 +50,7 @@ def merge_datasets(shards: list[Path], out: Path) -> MergeSummary:
         if info is None:
             info = {k: v for k, v in m.items() if k not in ("pairs", "format_version")}
             info.update(name=Path(out).name, pairs={}, shards=[])
-        elif _as_read(info["config"]) != _as_read(m["config"]) or info.get("seed") != m.get("seed"):
+        elif config_identity(info["config"]) != config_identity(m["config"]) or info.get("seed") != m.get("seed"):
             raise GGNError(f"{ds.manifest_path}: made with another synthesis config or seed than the shards "
                            "before it (or the target); the shards of one set share both")
         for pair in ds.pairs():  # reads every file: a damaged one raises here, naming it

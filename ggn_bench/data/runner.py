@@ -110,7 +110,8 @@ class _Inline:
 QUANTITY_KEYS = ("per_object", "max_rounds")
 
 
-def _as_read(config: dict[str, Any]) -> dict[str, Any]:
+def config_identity(config: dict[str, Any]) -> dict[str, Any]:
+    """What must match for two runs to write into one dataset: the config as read back, without quantities."""
     try:
         config = json.loads(json.dumps(SynthConfig.from_dict(config).to_dict()))
     except TypeError:  # a field this version does not know: certainly another config
@@ -124,7 +125,7 @@ def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
     old = ds.manifest()
     config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
     # read the old config through SynthConfig, so that a field added later at its default matches
-    if old.get("config") and _as_read(old["config"]) != _as_read(config):
+    if old.get("config") and config_identity(old["config"]) != config_identity(config):
         raise GGNError(f"{ds.manifest_path}: this dataset was made with another synthesis config; "
                        "use a new --out folder (or delete it) to change settings")
     return {

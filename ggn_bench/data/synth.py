@@ -61,6 +61,7 @@ from ggn_bench.data.initialization import InitParams, initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
 from ggn_bench.data.sdf import DEFAULT_RESOLUTION, SDFQuery, load_sdf
 from ggn_bench.data.settle import FingerSettler
+from ggn_bench.errors import GGNError
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands.model import HandModel
 from ggn_bench.run import pair_seed
@@ -127,6 +128,13 @@ def fast_recipe() -> SynthConfig:
 
 RECIPES: dict[str, Callable[[], SynthConfig]] = {"fast": fast_recipe, "approach": approach_recipe,
                                                  "dexgraspnet": SynthConfig}
+
+
+def recipe(name: str) -> SynthConfig:
+    """The config of a named recipe; an unknown name is a one-line error listing the known ones."""
+    if name not in RECIPES:
+        raise GGNError(f"unknown recipe '{name}'; choose one of {', '.join(RECIPES)}")
+    return RECIPES[name]()
 
 
 @dataclass

@@ -14,7 +14,7 @@ from ggn_bench.data.runner import SynthJob, run_synthesis
 from ggn_bench.data.synth import RECIPES, PairSynthesizer, approach_recipe
 from ggn_bench.hands import load_hand
 from ggn_bench.objects import load_object
-from ggn_bench.run import RunConfig, run_benchmark
+from tests.data.replay import assert_every_grasp_replays
 
 HAND, OBJECT = "allegro", "proc40/cylinder_medium"
 CFG = dataclasses.replace(approach_recipe(), per_object=8, batch=32, max_rounds=3)
@@ -88,9 +88,7 @@ def test_approach_candidates_pass_and_resimulate_in_the_full_protocol(approach_s
     (report,) = summary.reports
     assert report.kept == CFG.per_object and report.pass_rate >= PASS_FLOOR, report
     assert report.optimize_s < report.simulate_s  # simulation-bound
-    s = run_benchmark(RunConfig(method="replay", options={"path": str(out)}, hands=(HAND,), objects=(OBJECT,),
-                                grasps=CFG.per_object, out=tmp_path / "results"))
-    assert s.trials == CFG.per_object and s.successes == CFG.per_object
+    assert_every_grasp_replays(out, HAND, OBJECT, CFG.per_object, tmp_path / "results")
 
 
 def test_approach_grasps_vary(approach_set):

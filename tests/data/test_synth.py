@@ -16,7 +16,7 @@ from ggn_bench.data.runner import SynthJob, run_synthesis
 from ggn_bench.data.stats import dataset_stats
 from ggn_bench.data.synth import SynthConfig
 from ggn_bench.errors import GGNError
-from ggn_bench.run import RunConfig, run_benchmark
+from tests.data.replay import assert_every_grasp_replays
 
 HAND, OBJECT = "allegro", "proc40/cube_medium"
 CFG = SynthConfig(per_object=6, batch=24, max_rounds=3, annealing=AnnealingParams(steps=60))
@@ -54,9 +54,7 @@ def test_synthesized_set_passes_the_simulation(synth_set):
 
 def test_every_stored_grasp_resimulates_to_success(synth_set, tmp_path):
     out, _ = synth_set
-    s = run_benchmark(RunConfig(method="replay", options={"path": str(out)}, hands=(HAND,), objects=(OBJECT,),
-                                grasps=CFG.per_object, out=tmp_path / "results"))
-    assert s.trials == CFG.per_object and s.successes == CFG.per_object
+    assert_every_grasp_replays(out, HAND, OBJECT, CFG.per_object, tmp_path / "results")
 
 
 def test_resume_skips_finished_pairs(synth_set):
