@@ -194,4 +194,10 @@ def test_giving_up_on_a_lost_object_changes_no_success():
     assert full[0].success and early[0].success
     assert early[0].final_displacement_m == full[0].final_displacement_m
     assert not full[1].success and not early[1].success
-    assert 0.10 < early[1].final_displacement_m < full[1].final_displacement_m  # stopped soon after 10 cm
+    assert full[1].contact_links == 0 and full[1].final_displacement_m > 0.10
+    assert early[1].sim_seconds < full[1].sim_seconds / 3  # nothing held it: no pushes simulated
+    # the squeeze itself moves the held object by more than 0.1 mm: that trial ends in the squeeze
+    squeezed = ev.run(qs[:1], roots[:1], give_up_beyond_m=1e-4)[0]
+    assert 1e-4 < full[0].squeeze_displacement_m
+    assert not squeezed.success and squeezed.final_displacement_m > 1e-4
+    assert squeezed.sim_seconds < full[0].sim_seconds / 3

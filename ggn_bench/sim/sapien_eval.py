@@ -171,6 +171,12 @@ class GraspEvaluator:
         robot.set_qpos(qpos)
         robot.set_qvel(np.zeros_like(qpos))
 
+    @staticmethod
+    def _beyond(body, origin: np.ndarray, distance_m: float) -> bool:
+        """The object is farther than ``distance_m`` from ``origin`` (a NaN pose is too)."""
+        away = np.asarray(body.entity.pose.p, dtype=np.float64) - origin
+        return not float(np.linalg.norm(away)) <= distance_m
+
     def _contact_links(self, scene, body) -> int:
         links = set()
         for c in scene.get_contacts():
@@ -193,11 +199,14 @@ class GraspEvaluator:
         """Trials for grasps q (n, J) with root-link poses root_T (n, 4, 4) in the object frame.
 
         ``give_up_beyond_m`` (synthesis only, never the benchmark): end a trial as a failure once
-        the object is that far from where the squeeze left it, checked every ``GIVE_UP_CHECK``
-        steps. Such a trial's row keeps the distance reached, not the final one. A lost object
-        does not come back: of 230 successes (approach candidates, three hands, 8 training
-        objects) none moved more than 20.4 mm during the pushes, while 98.9 % of 730 failures
-        passed 10 cm, most within the first push (``docs/data.md``)."""
+        the object is that far from where the squeeze left it (or, during the squeeze, from
+        where it started), checked every ``GIVE_UP_CHECK`` steps, or when no link touches it
+        after the squeeze. Such a trial's row keeps the distance reached, not the final one.
+        A lost object does not come back: of 230 successes (approach candidates, three hands, 8
+        training objects) none moved more than 20.4 mm during the pushes, while 98.9 % of 730
+        failures passed 10 cm, most within the first push; of 690 Shadow trials none of the 311
+        objects that the squeeze carried beyond 10 cm, and none of the 460 that no link touched
+        after it, held (``docs/data.md``)."""
         q = np.asarray(q, dtype=np.float64).reshape(-1, self.hand.dof)
         root_T = np.asarray(root_T, dtype=np.float64).reshape(-1, 4, 4)
         if not len(q):
@@ -230,27 +239,32 @@ class GraspEvaluator:
             start_q, target_q = {**start_q, **held}, {**target_q, **held}
         self._drive(robot, start_q, target_q)
         start = np.asarray(body.entity.pose.p, dtype=np.float64)
-        for _ in range(p.squeeze_steps * p.substeps):
+        gave_up = False
+        for step in range(p.squeeze_steps * p.substeps):
             scene.step()
+            if give_up_beyond_m is not None and step % GIVE_UP_CHECK == GIVE_UP_CHECK - 1:
+                gave_up = self._beyond(body, start, give_up_beyond_m)  # thrown out by the closing fingers
+                if gave_up:
+                    break
         after_squeeze = np.asarray(body.entity.pose.p, dtype=np.float64)
         contacts = self._contact_links(scene, body)
+        if give_up_beyond_m is not None and contacts == 0:
+            gave_up = True  # nothing holds the object: the first push carries it away
         force = p.force_per_mass * body.mass
-        gave_up = False
-        for direction in p.push_directions:
+        for direction in p.push_directions if not gave_up else ():
             f = (force * np.asarray(direction, dtype=np.float32)).astype(np.float32)
             for step in range(p.push_steps * p.substeps):
                 body.add_force_torque(f, np.zeros(3, dtype=np.float32))
                 scene.step()
                 if give_up_beyond_m is not None and step % GIVE_UP_CHECK == GIVE_UP_CHECK - 1:
-                    away = np.asarray(body.entity.pose.p, dtype=np.float64) - after_squeeze
-                    gave_up = not float(np.linalg.norm(away)) <= give_up_beyond_m  # NaN gives up too
+                    gave_up = self._beyond(body, after_squeeze, give_up_beyond_m)
                     if gave_up:
                         break
             if gave_up:
                 break
         end = np.asarray(body.entity.pose.p, dtype=np.float64)
-        final = float(np.linalg.norm(end - after_squeeze))
         squeeze = float(np.linalg.norm(after_squeeze - start))
+        final = float(np.linalg.norm(end - after_squeeze)) or squeeze  # given up in the squeeze: how far it went
         ok = bool(np.isfinite(final) and final <= p.threshold_m and not gave_up)
         if p.max_penetration_mm is not None:
             ok = ok and pen <= p.max_penetration_mm
