@@ -2,9 +2,9 @@
 
 The network never sees a hand name: everything it knows about a hand (node set, edges and
 their joint attributes, link surface points, which node carries which actuated joint) is a
-:class:`HandGraph` built from :class:`~ggn_bench.hands.model.HandModel`. FK is recomputed here
-over the graph's nodes (fewer than the URDF's links) with one batched Rodrigues call for all
-edges and one matrix product per tree depth.
+:class:`HandGraph` built from :class:`~ggn_bench.hands.model.HandModel`. FK runs the hand's shared
+core (:mod:`ggn_bench.hands.chain`) over the graph's nodes, fewer than the URDF's links: one
+Rodrigues call for all edges and one matrix product per tree depth.
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.geometry import axis_angle_to_matrix, matrix_to_rot6d
-from ggn_bench.hands.model import JOINT_TYPES, HandModel
+from ggn_bench.geometry import matrix_to_rot6d
+from ggn_bench.hands.chain import JOINT_TYPES, Chain, build_chain
+from ggn_bench.hands.model import HandModel
 
 EDGE_ATTR_DIM = len(JOINT_TYPES) + 3 + 2 + 3 + 6  # type one-hot, axis, limits, origin xyz + 6D
 
@@ -42,21 +43,11 @@ class HandGraph:
     open_q: torch.Tensor  # (J,)
     palm: torch.Tensor  # (4, 4) root link -> canonical palm frame
     palm_inv: torch.Tensor  # (4, 4)
-    # FK constants
-    mimic: torch.Tensor  # (M, J)
-    mimic_offset: torch.Tensor  # (M,)
-    edge_movable: torch.Tensor  # (E,) into the movable joints, M for fixed (a zero column)
     edge_lower: torch.Tensor  # (E,) movable-joint limits, for normalised node joint values
     edge_upper: torch.Tensor  # (E,)
-    edge_origin_R: torch.Tensor  # (E, 3, 3)
-    edge_origin_t: torch.Tensor  # (E, 3) metres
-    edge_axis: torch.Tensor  # (E, 3)
-    edge_rot: torch.Tensor  # (E,) bool: revolute or continuous
-    edge_pri: torch.Tensor  # (E,) bool: prismatic
     to_child: torch.Tensor  # (N, E) 1 where the edge ends at the node
     to_parent: torch.Tensor  # (N, E) 1 / out-degree where the edge starts at the node
-    levels: list[tuple[torch.Tensor, torch.Tensor]]  # per depth: (edges, parent slot in previous level)
-    node_order: torch.Tensor  # (N,) slot of each node in the level-concatenated frame tensor
+    chain: Chain  # FK over the nodes: joint e is edge e, frame n is node n (metres)
 
     @classmethod
     def from_hand(cls, hand: HandModel, translation_scale: float, device: torch.device | str = "cpu",
@@ -75,9 +66,6 @@ class HandGraph:
         child_node = g.edge_index[1]
         node_edge = np.full(N, -1)
         node_edge[child_node] = np.arange(E)
-        edge_mov = g.node_movable_index[child_node]
-        M = len(hand.movable_joint_names)
-        edge_mov = np.where(edge_mov >= 0, edge_mov, M)
         actuated_child = np.full(hand.dof, -1)
         for n, a in enumerate(g.node_actuated_index):
             if a >= 0:
@@ -85,18 +73,6 @@ class HandGraph:
         if (actuated_child < 0).any():
             missing = [hand.actuated_joint_names[j] for j in np.flatnonzero(actuated_child < 0)]
             raise ValueError(f"{hand.name}: actuated joints without a graph node: {', '.join(missing)}")
-        # FK levels: edges grouped by their child's depth; parents live in the previous level
-        depth = g.node_depth
-        slot = np.zeros(N, dtype=np.int64)  # position of a node within its level
-        order = np.zeros(N, dtype=np.int64)  # position in the concatenated (root, level 1, ...) tensor
-        levels, start = [], 1
-        for d in range(1, int(depth.max(initial=0)) + 1):
-            edges = np.array([e for e in range(E) if depth[child_node[e]] == d], dtype=np.int64)
-            slot[child_node[edges]] = np.arange(len(edges))
-            order[child_node[edges]] = start + np.arange(len(edges))
-            start += len(edges)
-            levels.append((torch.as_tensor(edges, device=device),
-                           torch.as_tensor(slot[g.edge_index[0][edges]], device=device)))
         to_child = np.zeros((N, E))
         to_child[child_node, np.arange(E)] = 1
         to_parent = np.zeros((N, E))
@@ -106,17 +82,13 @@ class HandGraph:
         return cls(
             name=hand.name, dof=hand.dof, num_nodes=N, palm_hub=int(g.palm_hub),
             edge_parent=t(g.edge_index[0], torch.long), edge_child=t(child_node, torch.long),
-            edge_attr=t(attr), node_depth=t(depth, torch.long), node_tip=t(g.node_is_fingertip),
+            edge_attr=t(attr), node_depth=t(g.node_depth, torch.long), node_tip=t(g.node_is_fingertip),
             node_points=t(g.node_points * translation_scale), node_has_points=t(has_pts),
             node_edge=t(node_edge, torch.long), actuated_child=t(actuated_child, torch.long),
             lower=t(hand.lower), upper=t(hand.upper), open_q=t(hand.open_q),
             palm=t(hand.spec.palm_transform), palm_inv=t(np.linalg.inv(hand.spec.palm_transform)),
-            mimic=t(hand._mimic_matrix), mimic_offset=t(hand._mimic_offset),
-            edge_movable=t(edge_mov, torch.long), edge_lower=t(g.edge_limits[:, 0]), edge_upper=t(g.edge_limits[:, 1]),
-            edge_origin_R=t(g.edge_origin[:, :3, :3]), edge_origin_t=t(g.edge_origin[:, :3, 3]),
-            edge_axis=t(g.edge_axis / np.linalg.norm(g.edge_axis, axis=1, keepdims=True).clip(1e-12)),
-            edge_rot=t(np.isin(g.edge_type, (1, 3)), torch.bool), edge_pri=t(g.edge_type == 2, torch.bool),
-            to_child=t(to_child), to_parent=t(to_parent), levels=levels, node_order=t(order, torch.long),
+            edge_lower=t(g.edge_limits[:, 0]), edge_upper=t(g.edge_limits[:, 1]),
+            to_child=t(to_child), to_parent=t(to_parent), chain=node_chain(hand).to(dtype, device),
         )
 
     # ---- joint space ----------------------------------------------------------------------
@@ -129,9 +101,7 @@ class HandGraph:
 
     def edge_values(self, q: torch.Tensor) -> torch.Tensor:
         """Joint value of every edge (B, E), mimic joints resolved, 0 on fixed edges."""
-        qm = q @ self.mimic.T + self.mimic_offset
-        qm = torch.cat([qm, qm.new_zeros(q.shape[0], 1)], dim=1)
-        return qm.index_select(1, self.edge_movable)
+        return self.chain.joint_values(self.chain.full_q(q))
 
     def node_joint_values(self, q: torch.Tensor) -> torch.Tensor:
         """(B, N): each node's parent-joint value normalised to [-1, 1] by its limits, 0 if none."""
@@ -145,24 +115,18 @@ class HandGraph:
     def forward_kinematics(self, q: torch.Tensor, root_T: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Node rotations (B, N, 3, 3) and positions (B, N, 3) for joints q (B, J) and root
         poses root_T (B, 4, 4), same order as ``HandModel.node_frames``."""
-        B = q.shape[0]
-        v = self.edge_values(q)
-        axis = self.edge_axis.expand(B, -1, -1)
-        Rm = axis_angle_to_matrix(axis, torch.where(self.edge_rot, v, torch.zeros_like(v)))
-        tm = axis * torch.where(self.edge_pri, v, torch.zeros_like(v)).unsqueeze(-1)
-        R_loc = self.edge_origin_R @ Rm  # (B, E, 3, 3)
-        t_loc = (self.edge_origin_R @ tm.unsqueeze(-1)).squeeze(-1) + self.edge_origin_t
-        Rp, tp = root_T[:, None, :3, :3], root_T[:, None, :3, 3]
-        Rs, ts = [Rp], [tp]
-        for edges, parent_slot in self.levels:
-            Rpar, tpar = Rp.index_select(1, parent_slot), tp.index_select(1, parent_slot)
-            Rp = Rpar @ R_loc.index_select(1, edges)
-            tp = (Rpar @ t_loc.index_select(1, edges).unsqueeze(-1)).squeeze(-1) + tpar
-            Rs.append(Rp)
-            ts.append(tp)
-        R = torch.cat(Rs, dim=1).index_select(1, self.node_order)
-        t = torch.cat(ts, dim=1).index_select(1, self.node_order)
-        return R, t
+        return self.chain.forward_kinematics(self.chain.full_q(q), root_T)
 
     def root_from_palm(self, palm_T: torch.Tensor) -> torch.Tensor:
         return palm_T @ self.palm_inv
+
+
+def node_chain(hand: HandModel) -> Chain:
+    """The hand's FK chain over its graph nodes: one joint per edge, with the geometry-free links
+    behind fixed joints already folded into the edge origins."""
+    g = hand.graph
+    return build_chain(
+        parent=g.edge_index[0], child=g.edge_index[1], origin=g.edge_origin, axis=g.edge_axis,
+        joint_type=g.edge_type, movable=g.node_movable_index[g.edge_index[1]],
+        mimic=hand.chain.mimic, mimic_offset=hand.chain.mimic_offset,
+    )

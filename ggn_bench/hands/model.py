@@ -1,9 +1,9 @@
 """HandModel: a hand as a kinematic graph with batched, differentiable forward kinematics.
 
-Built from a URDF (parsed by yourdfpy) and a HandSpec. FK runs level by level over the tree,
-so a batch of B grasp states costs one small matrix product per tree depth, in float32 or
-float64, on any device, with gradients. Mimic joints are resolved by a linear map from the
-actuated joints to all movable joints.
+Built from a URDF (parsed by yourdfpy) and a HandSpec. FK is the shared core of
+:mod:`ggn_bench.hands.chain` run over every kept link: one small matrix product per tree
+depth for a batch of B grasp states, in float32 or float64, on any device, with gradients.
+Mimic joints are resolved by a linear map from the actuated joints to all movable joints.
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ import torch
 import trimesh
 
 from ggn_bench.errors import HandError, URDFError
-from ggn_bench.geometry import axis_angle_to_matrix, farthest_point_indices, pose_to_matrix
+from ggn_bench.geometry import farthest_point_indices, pose_to_matrix
+from ggn_bench.hands.chain import JOINT_TYPES, Chain, build_chain
 from ggn_bench.hands.spec import HandSpec, check_spec_consistency
 from ggn_bench.hands.urdf import MOVABLE, read_urdf_tree, resolve_mesh_path, subtree_links
 
-JOINT_TYPES = ("fixed", "revolute", "prismatic", "continuous")
 POINTS_PER_LINK = 64
 
 
@@ -61,6 +61,18 @@ class KinematicGraph:
         return len(self.edge_joint)
 
 
+@dataclass(frozen=True, eq=False)
+class _HandTensors:
+    """A hand's constants on one device and dtype (FK chain, limits, points, palm frame)."""
+
+    chain: Chain
+    lower: torch.Tensor  # (A,)
+    upper: torch.Tensor  # (A,)
+    node_points: torch.Tensor  # (N, 64, 3)
+    palm: torch.Tensor  # (4, 4) root link -> canonical palm frame
+    palm_inv: torch.Tensor  # (4, 4)
+
+
 class HandModel:
     """A hand ready for batched FK; build with :func:`ggn_bench.hands.load_hand`."""
 
@@ -68,109 +80,26 @@ class HandModel:
         self.spec = spec
         self.name = spec.name
         self.urdf_path = Path(spec.urdf)
-        tree = read_urdf_tree(self.urdf_path)
-        self._tree = tree
+        self._tree = read_urdf_tree(self.urdf_path)
         robot = self._load_yourdfpy().robot
-        joints = {j.name: j for j in robot.joints}
-        links = {lk.name: lk for lk in robot.links}
-
-        # Kept part of the tree, in breadth-first order from the root link.
-        root = spec.root_link or tree.root_link
-        if root not in links:
-            names = list(tree.links)
-            shown = ", ".join(names[:6]) + (f", ... ({len(names)} links)" if len(names) > 6 else "")
-            raise HandError(
-                f"{spec.spec_path or spec.name}: root_link '{root}' is not a link of "
-                f"{self.urdf_path.name}; its links: {shown}"
-            )
-        child_joints: dict[str, list[str]] = defaultdict(list)
-        for j in robot.joints:  # URDF order
-            child_joints[j.parent].append(j.name)
-        order, frontier = [root], [root]
-        while frontier:
-            nxt = []
-            for lk in frontier:
-                for jn in child_joints[lk]:
-                    nxt.append(joints[jn].child)
-            order.extend(nxt)
-            frontier = nxt
-        self.link_names: tuple[str, ...] = tuple(order)
-        self.root_link = root
-        link_idx = {n: i for i, n in enumerate(order)}
-        kept_joints = [j for j in robot.joints if j.child in link_idx and j.child != root]
-        self.joint_names_all = tuple(j.name for j in kept_joints)
-        movable = [j for j in kept_joints if j.type in MOVABLE]
+        self._joints_urdf = {j.name: j for j in robot.joints}
+        self._links_urdf = {lk.name: lk for lk in robot.links}
+        self.root_link = _root_link(spec, self._tree, self._links_urdf, self.urdf_path)
+        self.link_names: tuple[str, ...] = _links_breadth_first(robot.joints, self.root_link)
+        kept = [j for j in robot.joints if j.child in self.link_names and j.child != self.root_link]
+        movable = [j for j in kept if j.type in MOVABLE]
+        actuated = _actuated(movable)
+        self.joint_names_all = tuple(j.name for j in kept)
         self.movable_joint_names: tuple[str, ...] = tuple(j.name for j in movable)
-        actuated = [j for j in movable if j.mimic is None or j.mimic.joint not in {m.name for m in movable}]
         self.actuated_joint_names: tuple[str, ...] = tuple(j.name for j in actuated)
-        act_idx = {n: i for i, n in enumerate(self.actuated_joint_names)}
-        mov_idx = {n: i for i, n in enumerate(self.movable_joint_names)}
-
-        def limits(j) -> tuple[float, float]:
-            if j.type == "continuous":
-                return (-np.pi, np.pi)
-            return (float(j.limit.lower), float(j.limit.upper))
-
-        self.lower = np.array([limits(j)[0] for j in actuated], dtype=np.float64)
-        self.upper = np.array([limits(j)[1] for j in actuated], dtype=np.float64)
-
-        # Mimic: q_movable = M @ q_actuated + offset (mimic chains resolved).
-        M = np.zeros((len(movable), len(actuated)))
-        off = np.zeros(len(movable))
-
-        def resolve(name: str, depth: int = 0) -> tuple[np.ndarray, float]:
-            if depth > len(movable):
-                raise URDFError(self.urdf_path, f"mimic cycle through joint '{name}'")
-            if name in act_idx:
-                row = np.zeros(len(actuated))
-                row[act_idx[name]] = 1.0
-                return row, 0.0
-            mim = joints[name].mimic
-            row, o = resolve(mim.joint, depth + 1)
-            mult = 1.0 if mim.multiplier is None else float(mim.multiplier)
-            offset = 0.0 if mim.offset is None else float(mim.offset)
-            return mult * row, mult * o + offset
-
-        for j in movable:
-            M[mov_idx[j.name]], off[mov_idx[j.name]] = resolve(j.name)
-        self._mimic_matrix, self._mimic_offset = M, off
-
-        # Per-joint constants for FK, grouped by depth of the child link.
-        depth = {root: 0}
-        for lk in order[1:]:
-            depth[lk] = depth[joints[tree.parent_joint[lk]].parent] + 1
-        self._joint_child = np.array([link_idx[j.child] for j in kept_joints])
-        self._joint_parent = np.array([link_idx[j.parent] for j in kept_joints])
-        self._joint_origin = np.stack([np.asarray(j.origin if j.origin is not None else np.eye(4), float) for j in kept_joints]) if kept_joints else np.zeros((0, 4, 4))
-        axes = []
-        for j in kept_joints:
-            a = np.asarray(j.axis if j.axis is not None else [1.0, 0.0, 0.0], float)
-            axes.append(a / np.linalg.norm(a))
-        self._joint_axis = np.array(axes).reshape(-1, 3)
-        self._joint_type = np.array([JOINT_TYPES.index(j.type) for j in kept_joints], dtype=int)
-        self._joint_movable = np.array([mov_idx.get(j.name, -1) for j in kept_joints], dtype=int)
-        self._levels = []
-        for d in range(1, max(depth.values()) + 1):
-            sel = np.array([i for i, j in enumerate(kept_joints) if depth[j.child] == d])
-            self._levels.append(sel)
-        self._level_tensors = [
-            (
-                sel,
-                torch.as_tensor(sel),
-                torch.as_tensor(self._joint_movable[sel]),
-                torch.as_tensor(np.isin(self._joint_type[sel], (1, 3))),
-                torch.as_tensor(self._joint_type[sel] == 2),
-                [int(p) for p in self._joint_parent[sel]],
-            )
-            for sel in self._levels
-        ]
-        self._links_urdf = links
-        self._joints_urdf = joints
-        self._depth = depth
+        self.lower = np.array([_joint_limits(j)[0] for j in actuated], dtype=np.float64)
+        self.upper = np.array([_joint_limits(j)[1] for j in actuated], dtype=np.float64)
+        mimic, mimic_offset = _mimic_map(movable, actuated, self.urdf_path)
+        self.chain: Chain = _link_chain(kept, self.link_names, movable, mimic, mimic_offset)
         self._points_per_link = points_per_link
         self._validate_spec()
         self.graph = self._build_graph()
-        self._const_cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
+        self._const_cache: dict[tuple[torch.dtype, torch.device], _HandTensors] = {}
 
     # ---- construction helpers -----------------------------------------------------------
     def _load_yourdfpy(self):
@@ -290,19 +219,12 @@ class HandModel:
         for lk in nodes[1:]:
             jn = self._tree.parent_joint[lk]
             j = self._joints_urdf[jn]
-            origin = np.asarray(j.origin if j.origin is not None else np.eye(4), float)
-            parent = j.parent
-            while not is_node[parent]:  # fold geometry-free fixed links into the transform
-                pj = self._joints_urdf[self._tree.parent_joint[parent]]
-                origin = np.asarray(pj.origin if pj.origin is not None else np.eye(4), float) @ origin
-                parent = pj.parent
+            parent, origin = self._node_above(j, is_node)
             edges.append((nidx[parent], nidx[lk]))
             ej.append(jn)
             et.append(JOINT_TYPES.index(j.type))
-            ea.append(np.asarray(j.axis if j.axis is not None else [1, 0, 0], float))
-            ei = self.joint_names_all.index(jn)
-            k = self._joint_movable[ei]
-            el.append((0.0, 0.0) if k < 0 else self._limits_movable(jn))
+            ea.append(_joint_axis_xyz(j))
+            el.append(_joint_limits(j) if jn in mov else (0.0, 0.0))
             eo.append(origin)
         edge_index = np.array(edges, dtype=int).T.reshape(2, -1)
         out_deg = np.bincount(edge_index[0], minlength=len(nodes)) if edges else np.zeros(len(nodes), int)
@@ -331,11 +253,15 @@ class HandModel:
             palm_hub=int(np.argmax(out_deg)),
         )
 
-    def _limits_movable(self, joint: str) -> tuple[float, float]:
-        j = self._joints_urdf[joint]
-        if j.type == "continuous":
-            return (-np.pi, np.pi)
-        return (float(j.limit.lower), float(j.limit.upper))
+    def _node_above(self, joint, is_node: dict[str, bool]) -> tuple[str, np.ndarray]:
+        """The nearest node above a joint and the transform from it: geometry-free links behind
+        fixed joints fold into the edge, so the graph keeps only links that matter."""
+        origin, parent = _joint_origin(joint), joint.parent
+        while not is_node[parent]:
+            above = self._joints_urdf[self._tree.parent_joint[parent]]
+            origin = _joint_origin(above) @ origin
+            parent = above.parent
+        return parent, origin
 
     # ---- sizes and joint-space helpers ------------------------------------------------------
     @property
@@ -353,41 +279,37 @@ class HandModel:
 
     def normalize_q(self, q: torch.Tensor) -> torch.Tensor:
         """Joint angles to [-1, 1] by their URDF limits (fixed-range joints map to 0)."""
-        lo, hi = self._const(q)["lower"], self._const(q)["upper"]
+        lo, hi = self._const(q).lower, self._const(q).upper
         span = (hi - lo).clamp_min(1e-9)
         return torch.where(hi - lo > 1e-9, 2 * (q - lo) / span - 1, torch.zeros_like(q))
 
     def denormalize_q(self, qn: torch.Tensor) -> torch.Tensor:
-        lo, hi = self._const(qn)["lower"], self._const(qn)["upper"]
+        lo, hi = self._const(qn).lower, self._const(qn).upper
         return lo + (qn + 1) * 0.5 * (hi - lo)
 
     def full_q(self, q: torch.Tensor) -> torch.Tensor:
         """Actuated (B, A) -> all movable joints (B, M), mimic joints filled in."""
-        c = self._const(q)
-        return q @ c["mimic"].T + c["mimic_offset"]
+        return self._const(q).chain.full_q(q)
 
     def random_q(self, n: int, seed: int = 0) -> np.ndarray:
         rng = np.random.default_rng(seed)
         return rng.uniform(self.lower, self.upper, size=(n, self.dof))
 
     # ---- kinematics -----------------------------------------------------------------------
-    def _const(self, like: torch.Tensor) -> dict[str, torch.Tensor]:
+    def _const(self, like: torch.Tensor) -> _HandTensors:
+        """The hand's constants in ``like``'s dtype and device, made once per pair."""
         key = (like.dtype, like.device)
         if key not in self._const_cache:
             def t(a):
                 return torch.as_tensor(np.asarray(a), dtype=like.dtype, device=like.device)
-            self._const_cache[key] = {
-                "origin_R": t(self._joint_origin[:, :3, :3]),
-                "origin_t": t(self._joint_origin[:, :3, 3]),
-                "axis": t(self._joint_axis),
-                "mimic": t(self._mimic_matrix),
-                "mimic_offset": t(self._mimic_offset),
-                "lower": t(self.lower),
-                "upper": t(self.upper),
-                "node_points": t(self.graph.node_points),
-                "palm": t(self.spec.palm_transform),
-                "palm_inv": t(np.linalg.inv(self.spec.palm_transform)),
-            }
+            self._const_cache[key] = _HandTensors(
+                chain=self.chain.to(like.dtype, like.device),
+                lower=t(self.lower),
+                upper=t(self.upper),
+                node_points=t(self.graph.node_points),
+                palm=t(self.spec.palm_transform),
+                palm_inv=t(np.linalg.inv(self.spec.palm_transform)),
+            )
         return self._const_cache[key]
 
     def forward_kinematics(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
@@ -397,35 +319,13 @@ class HandModel:
         i.e. frames in the root-link frame."""
         if q.ndim != 2 or q.shape[1] != self.dof:
             raise ValueError(f"{self.name}: q must be (B, {self.dof}), got {tuple(q.shape)}")
-        c = self._const(q)
         B = q.shape[0]
-        qm = torch.cat([self.full_q(q), q.new_zeros(B, 1)], dim=1)  # last column: fixed joints
-        eye = torch.eye(3, dtype=q.dtype, device=q.device)
         if root_pose is None:
-            R0, t0 = eye.expand(B, 3, 3), q.new_zeros(B, 3)
+            root_T = torch.eye(4, dtype=q.dtype, device=q.device).expand(B, 4, 4)
         else:
-            T0 = pose_to_matrix(root_pose) if root_pose.shape[-1] == 7 else root_pose
-            R0, t0 = T0[:, :3, :3], T0[:, :3, 3]
-        Rs: list[torch.Tensor | None] = [None] * len(self.link_names)
-        ts: list[torch.Tensor | None] = [None] * len(self.link_names)
-        Rs[0], ts[0] = R0, t0
-        n_mov = qm.shape[1] - 1
-        for sel, idx, mov, rot, pri, parents in self._level_tensors:
-            qj = qm[:, torch.where(mov >= 0, mov, n_mov)]
-            axis = c["axis"][idx].expand(B, -1, -1)
-            Rm = axis_angle_to_matrix(axis, torch.where(rot, qj, torch.zeros_like(qj)))
-            tm = axis * torch.where(pri, qj, torch.zeros_like(qj)).unsqueeze(-1)
-            Ro, to = c["origin_R"][idx], c["origin_t"][idx]
-            Rl = Ro @ Rm  # (B, n, 3, 3)
-            tl = (Ro @ tm.unsqueeze(-1)).squeeze(-1) + to
-            Rp = torch.stack([Rs[p] for p in parents], dim=1)
-            tp = torch.stack([ts[p] for p in parents], dim=1)
-            Rc = Rp @ Rl
-            tc = (Rp @ tl.unsqueeze(-1)).squeeze(-1) + tp
-            for k, child in enumerate(self._joint_child[sel]):
-                Rs[child], ts[child] = Rc[:, k], tc[:, k]
-        R = torch.stack(Rs, dim=1)
-        t = torch.stack(ts, dim=1)
+            root_T = pose_to_matrix(root_pose) if root_pose.shape[-1] == 7 else root_pose
+        chain = self._const(q).chain
+        R, t = chain.forward_kinematics(chain.full_q(q), root_T)
         bottom = torch.tensor([0, 0, 0, 1], dtype=q.dtype, device=q.device).expand(B, len(self.link_names), 1, 4)
         return torch.cat([torch.cat([R, t.unsqueeze(-1)], dim=-1), bottom], dim=-2)
 
@@ -436,7 +336,7 @@ class HandModel:
     def surface_points(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
         """Each node's 64 surface points in the world frame: (B, N, 64, 3)."""
         T = self.node_frames(q, root_pose)
-        P = self._const(q)["node_points"]
+        P = self._const(q).node_points
         return torch.einsum("bnij,npj->bnpi", T[..., :3, :3], P) + T[..., None, :3, 3]
 
     def fingertips(self, q: torch.Tensor, root_pose: torch.Tensor | None = None) -> torch.Tensor:
@@ -451,10 +351,10 @@ class HandModel:
 
     def root_pose_from_palm(self, palm_T: torch.Tensor) -> torch.Tensor:
         """Root-link pose (B, 4, 4) that puts the canonical palm frame at ``palm_T`` (B, 4, 4)."""
-        return palm_T @ self._const(palm_T)["palm_inv"]
+        return palm_T @ self._const(palm_T).palm_inv
 
     def palm_from_root_pose(self, root_T: torch.Tensor) -> torch.Tensor:
-        return root_T @ self._const(root_T)["palm"]
+        return root_T @ self._const(root_T).palm
 
     def finger_links(self, finger_id: str) -> frozenset[str]:
         """Links of a finger's subtree (the root joint's child and everything below)."""
@@ -470,11 +370,11 @@ class HandModel:
 
     def joint_child_index(self, joint: str) -> int:
         """Index into ``link_names`` of a joint's child link (the joint's frame)."""
-        return int(self._joint_child[self.joint_names_all.index(joint)])
+        return int(self.chain.child[self.joint_names_all.index(joint)])
 
     def joint_axis(self, joint: str) -> np.ndarray:
         """Unit axis of a joint in its own (child-link) frame."""
-        return self._joint_axis[self.joint_names_all.index(joint)]
+        return self.chain.axis[self.joint_names_all.index(joint)].numpy()
 
     def summary(self) -> dict:
         """Machine-readable description for ``hands show --json``."""
@@ -504,6 +404,95 @@ class HandModel:
             "base_hand": self.spec.base_hand,
             "hash": self.spec.content_hash(),
         }
+
+
+def _root_link(spec: HandSpec, tree, links: dict, urdf_path: Path) -> str:
+    """The spec's root link, else the URDF's; a wrong name is reported with the links there are."""
+    root = spec.root_link or tree.root_link
+    if root not in links:
+        names = list(tree.links)
+        shown = ", ".join(names[:6]) + (f", ... ({len(names)} links)" if len(names) > 6 else "")
+        raise HandError(
+            f"{spec.spec_path or spec.name}: root_link '{root}' is not a link of "
+            f"{urdf_path.name}; its links: {shown}"
+        )
+    return root
+
+
+def _links_breadth_first(joints: list, root: str) -> tuple[str, ...]:
+    """Links below ``root`` in breadth-first order (children in URDF order): ``link_names``."""
+    child_joints = defaultdict(list)
+    for j in joints:
+        child_joints[j.parent].append(j)
+    order, frontier = [root], [root]
+    while frontier:
+        frontier = [j.child for lk in frontier for j in child_joints[lk]]
+        order.extend(frontier)
+    return tuple(order)
+
+
+def _actuated(movable: list) -> list:
+    """Movable joints that mimic no other movable joint: the entries of q."""
+    names = {j.name for j in movable}
+    return [j for j in movable if j.mimic is None or j.mimic.joint not in names]
+
+
+def _joint_limits(joint) -> tuple[float, float]:
+    """URDF limits; a continuous joint gets one turn, so that its value can be normalised."""
+    if joint.type == "continuous":
+        return (-np.pi, np.pi)
+    return (float(joint.limit.lower), float(joint.limit.upper))
+
+
+def _joint_origin(joint) -> np.ndarray:
+    """Parent link -> joint frame (4, 4); URDF's default is the identity."""
+    return np.asarray(joint.origin if joint.origin is not None else np.eye(4), float)
+
+
+def _joint_axis_xyz(joint) -> np.ndarray:
+    """The joint's axis as written (not normalised); URDF's default is +x."""
+    return np.asarray(joint.axis if joint.axis is not None else [1.0, 0.0, 0.0], float)
+
+
+def _mimic_map(movable: list, actuated: list, urdf_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """``q_movable = M @ q + offset`` with mimic chains resolved, so FK needs actuated values only."""
+    by_name = {j.name: j for j in movable}
+    act_idx = {j.name: i for i, j in enumerate(actuated)}
+
+    def resolve(name: str, depth: int = 0) -> tuple[np.ndarray, float]:
+        if depth > len(movable):
+            raise URDFError(urdf_path, f"mimic cycle through joint '{name}'")
+        if name in act_idx:
+            row = np.zeros(len(actuated))
+            row[act_idx[name]] = 1.0
+            return row, 0.0
+        mim = by_name[name].mimic
+        row, o = resolve(mim.joint, depth + 1)
+        mult = 1.0 if mim.multiplier is None else float(mim.multiplier)
+        offset = 0.0 if mim.offset is None else float(mim.offset)
+        return mult * row, mult * o + offset
+
+    M, off = np.zeros((len(movable), len(actuated))), np.zeros(len(movable))
+    for i, j in enumerate(movable):
+        M[i], off[i] = resolve(j.name)
+    return M, off
+
+
+def _link_chain(kept: list, link_names: tuple[str, ...], movable: list, mimic: np.ndarray,
+                mimic_offset: np.ndarray) -> Chain:
+    """The FK chain over every kept link: one joint per link below the root, in URDF order."""
+    frame = {n: i for i, n in enumerate(link_names)}
+    column = {j.name: i for i, j in enumerate(movable)}
+    return build_chain(
+        parent=[frame[j.parent] for j in kept],
+        child=[frame[j.child] for j in kept],
+        origin=[_joint_origin(j) for j in kept],
+        axis=[_joint_axis_xyz(j) for j in kept],
+        joint_type=[JOINT_TYPES.index(j.type) for j in kept],
+        movable=[column.get(j.name, -1) for j in kept],
+        mimic=mimic,
+        mimic_offset=mimic_offset,
+    )
 
 
 def farthest_point_sample(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:

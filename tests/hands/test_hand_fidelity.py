@@ -8,10 +8,11 @@ import torch
 
 from ggn_bench.hands import get_spec, hand_names, load_hand
 from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.names import PAPER_ORDER
 
 pytestmark = pytest.mark.shared_data
 
-BASE = ["allegro", "barrett", "shadow", "leap"]
+BASE = sorted(PAPER_ORDER)
 
 
 @pytest.mark.parametrize("name", BASE)
