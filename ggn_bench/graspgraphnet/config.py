@@ -1,14 +1,19 @@
 """Configuration dataclasses: everything that shapes the network or its training.
 
 ``ModelConfig`` is stored in every checkpoint and compared on load; ``TrainConfig`` is stored
-for provenance and to resume a run with the same settings.
+for provenance and to resume a run with the same settings. Their field defaults are the only
+copy of the training defaults: the command line and the scripts read theirs from here.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+from ggn_bench.hands.names import TRAINING_HANDS
 
 # Translations enter the network in decimetres so that palm, rotation and joint components of
 # the state and of the velocity are all O(1) (object and hand extents are ~0.1 m).
@@ -59,7 +64,7 @@ class TrainConfig:
     """Flow-matching training (defaults: the paper's recipe, sized for a 2-core CPU)."""
 
     data: tuple[str, ...] = ("data/train",)  # GraspDataset folders or results runs
-    hands: tuple[str, ...] = ("barrett", "allegro", "shadow")
+    hands: tuple[str, ...] = TRAINING_HANDS
     out: str = "runs/graspgraphnet"
     steps: int = 20000  # total optimiser steps (the cosine schedule's length)
     objects_per_batch: int = 8
@@ -89,6 +94,26 @@ class TrainConfig:
     rollout_fraction: float = 0.0
     rollout_steps: int = 3
     model: ModelConfig = field(default_factory=ModelConfig)
+
+    @classmethod
+    def from_cli(cls, *, data: Sequence[str] | None = None, hands: str | None = None,
+                 out: str | os.PathLike[str] | None = None, init_from: str | os.PathLike[str] | None = None,
+                 no_cross_attention: bool = False, no_world_edges: bool = False,
+                 direct_regression: bool = False, **settings: Any) -> TrainConfig:
+        """The config of command-line values (a comma list of hands, paths, ablation switches).
+
+        What is left out (``None``, a switch not given) keeps its field default; every other
+        setting passes through by its field name, so there is no second list of them to keep
+        in step with the fields.
+        """
+        d = cls()
+        model = dataclasses.replace(d.model, cross_attention=d.model.cross_attention and not no_cross_attention,
+                                    world_edges=d.model.world_edges and not no_world_edges,
+                                    direct_regression=d.model.direct_regression or direct_regression)
+        return cls(data=tuple(data) if data else d.data,
+                   hands=d.hands if hands is None else tuple(h.strip() for h in hands.split(",") if h.strip()),
+                   out=d.out if out is None else os.fspath(out),
+                   init_from=os.fspath(init_from) if init_from else d.init_from, model=model, **settings)
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}

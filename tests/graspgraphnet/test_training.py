@@ -12,6 +12,7 @@ import torch
 
 from ggn_bench.data.format import GRASP_SCHEMA, GraspDataset
 from ggn_bench.errors import GGNError
+from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
 from ggn_bench.graspgraphnet.data import data_hash, read_grasps
 from ggn_bench.graspgraphnet.train import Trainer
 
@@ -208,12 +209,52 @@ def test_start_cone_bounds_the_approach(cone_deg, min_angle_deg):
         assert abs(float(d[:, 2].mean())) < 0.05, "uniform: no bias towards the target's side"
 
 
-def test_cli_passes_the_start_cone_and_warm_start(tmp_path):
-    from ggn_bench.graspgraphnet.cli import make_config
+def _cli_config(monkeypatch, *args: str) -> TrainConfig:
+    """The config ``ggn-bench train graspgraphnet ARGS`` trains with (training itself stubbed out)."""
+    from typer.testing import CliRunner
 
-    cfg = make_config(["d"], "allegro", tmp_path, 10, 2, 4, 3e-4, 0, False, None, "cpu", 1, 5, False, False, False,
-                      cone_deg=180.0)
-    assert cfg.cone_deg == 180.0 and cfg.to_dict()["cone_deg"] == 180.0
-    warm = make_config(["d"], "allegro", tmp_path, 10, 2, 4, 3e-4, 0, False, None, "cpu", 1, 5, False, False, False,
-                       init_from=tmp_path / "m.pt")
-    assert warm.init_from == str(tmp_path / "m.pt") and cfg.init_from is None
+    from ggn_bench.cli import build_app
+    from ggn_bench.graspgraphnet import cli
+
+    seen = []
+    monkeypatch.setattr(cli, "train", lambda cfg, resume, ship=None: seen.append(cfg))
+    res = CliRunner().invoke(build_app("train"), ["train", "graspgraphnet", *args])
+    assert res.exit_code == 0, res.output
+    return seen[0]
+
+
+def _cli_options() -> dict[str, object]:
+    """Each option of the training command (not --resume or --ship) -> its default."""
+    import typer
+
+    from ggn_bench.cli import build_app
+
+    command = typer.main.get_command(build_app("train")).commands["train"].commands["graspgraphnet"]
+    return {p.name: p.default for p in command.params if p.name not in ("resume", "ship")}
+
+
+def test_cli_defaults_are_the_dataclass_defaults(monkeypatch):
+    defaults, cfg = TrainConfig(), _cli_config(monkeypatch)
+    for f in dataclasses.fields(TrainConfig):
+        assert getattr(cfg, f.name) == getattr(defaults, f.name), f.name
+    for name, value in _cli_options().items():  # the defaults --help shows, one option at a time
+        assert TrainConfig.from_cli(**{name: value}) == defaults, name
+
+
+def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
+    cfg = _cli_config(monkeypatch, "--data", "a", "--data", "b", "--hands", "allegro, shadow,", "--out", str(tmp_path),
+                      "--steps", "10", "--objects-per-batch", "2", "--grasps-per-object", "4", "--lr", "1e-3",
+                      "--seed", "3", "--bf16", "--max-minutes", "1.5", "--device", "cpu", "--threads", "2",
+                      "--checkpoint-every", "5", "--log-every", "2", "--no-cross-attention", "--no-world-edges",
+                      "--direct-regression", "--cone-deg", "180", "--val-objects", "1",
+                      "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4")
+    assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
+                              objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
+                              device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
+                              val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
+                              rollout_steps=4, model=ModelConfig(cross_attention=False, world_edges=False,
+                                                                 direct_regression=True))
+    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
+    defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
+    changed = {k for k in fields if getattr(cfg, k) != getattr(defaults, k)}
+    assert changed == (set(_cli_options()) & fields) | {"model"}, "every option above is set off its default"
