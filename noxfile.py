@@ -32,6 +32,6 @@ def bench(session: nox.Session) -> None:
     """Benchmarks (pytest-benchmark): FK, simulation throughput, generators."""
     _install(session)
     session.run(
-        "python", "-m", "pytest", "tests/bench", "--benchmark-enable", "--benchmark-only",
+        "python", "-m", "pytest", "tests/benchmarks", "--benchmark-enable", "--benchmark-only",
         "--benchmark-columns=min,median,mean,ops", "--benchmark-sort=name", *session.posargs,
     )

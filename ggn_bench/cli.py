@@ -26,12 +26,12 @@ COMMAND_GROUPS: dict[str, str] = {
 
 # top-level command name -> "module:function"
 COMMANDS: dict[str, str] = {
-    "run": "ggn_bench.run_cli:run_command",
-    "methods": "ggn_bench.run_cli:methods_command",
-    "report": "ggn_bench.report_cli:report_command",
-    "check": "ggn_bench.report_cli:check_command",
-    "verify": "ggn_bench.report_cli:verify_command",
-    "render": "ggn_bench.render_cli:render_command",
+    "run": "ggn_bench.bench.cli:run_command",
+    "methods": "ggn_bench.bench.cli:methods_command",
+    "report": "ggn_bench.report.cli:report_command",
+    "check": "ggn_bench.report.cli:check_command",
+    "verify": "ggn_bench.bench.cli:verify_command",
+    "render": "ggn_bench.render.cli:render_command",
 }
 
 

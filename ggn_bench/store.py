@@ -84,6 +84,9 @@ class RunMeta:
     object_scale: float | None = None  # --scale of mesh-file objects
     hand_source: str | None = None  # the --hand-source folder as given
     hand_source_digest: str | None = None  # content hash of its URDFs (see hand_source_digest)
+    # every option's value as the method ran it: --opt values over the factory's defaults
+    # (provenance, not hashed; empty for runs made before it was recorded)
+    resolved_options: dict[str, Any] = field(default_factory=dict)
 
     def identity(self) -> dict[str, Any]:
         ident = {
@@ -102,10 +105,10 @@ class RunMeta:
     @property
     def run_id(self) -> str:
         digest = hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:8]
-        return f"{_slug(self.method)}-s{self.seed}-n{self.grasps}-{digest}"
+        return f"{slug(self.method)}-s{self.seed}-n{self.grasps}-{digest}"
 
 
-def _slug(text: str) -> str:
+def slug(text: str) -> str:
     """A file-name-safe version of a hand or object name (object names may contain '/')."""
     return re.sub(r"[^A-Za-z0-9_.+-]+", "~", text)
 
@@ -177,7 +180,7 @@ class Run:
         return self.path.name
 
     def chunk_path(self, hand: str, obj: str) -> Path:
-        return self.path / "chunks" / _slug(hand) / f"{_slug(obj)}.parquet"
+        return self.path / "chunks" / slug(hand) / f"{slug(obj)}.parquet"
 
     def has_chunk(self, hand: str, obj: str) -> bool:
         return self.chunk_path(hand, obj).is_file()

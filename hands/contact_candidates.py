@@ -40,9 +40,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from ggn_bench.hands.model import HandModel, farthest_point_sample  # noqa: E402
+from ggn_bench.hands.names import PAPER_ORDER  # noqa: E402
 from ggn_bench.hands.spec import load_spec  # noqa: E402
 
-HANDS = ("barrett", "allegro", "shadow", "leap")
+HANDS = PAPER_ORDER
 TARGET_DEPTH = 0.06  # m in front of the palm: where the squeeze controller's object centre sits
 MAX_ANGLE_DEG = 50.0
 PER_PHALANX = 4

@@ -16,13 +16,14 @@ import argparse
 import numpy as np
 import torch
 
+from ggn_bench.bench.provenance import pair_seed
 from ggn_bench.graspgraphnet.flow import start_palms
 from ggn_bench.graspgraphnet.generator import GraspGraphNetGenerator
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
 from ggn_bench.hands import load_hand
+from ggn_bench.hands.names import TRAINING_HANDS
 from ggn_bench.objects import load_object
 from ggn_bench.objects.sets import resolve_object_set
-from ggn_bench.run import pair_seed
 
 
 def edge_overlap(gen: GraspGraphNetGenerator, hand, obj, n: int, seed: int) -> list[tuple[float, float]]:
@@ -55,7 +56,7 @@ def edge_overlap(gen: GraspGraphNetGenerator, hand, obj, n: int, seed: int) -> l
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", default="proc40")
-    ap.add_argument("--hands", default="barrett,allegro,shadow")
+    ap.add_argument("--hands", default=",".join(TRAINING_HANDS))
     ap.add_argument("--grasps", type=int, default=100)
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--checkpoint", default=None)

@@ -29,13 +29,14 @@ from ggn_bench.graspgraphnet.checkpoint import read_checkpoint
 from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
 from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.graspgraphnet.train import Trainer
+from ggn_bench.hands.names import TRAINING_HANDS
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoints", nargs="+")
     ap.add_argument("--data", action="append", required=True, help="grasp dataset or results run (repeatable)")
-    ap.add_argument("--hands", default="barrett,allegro,shadow")
+    ap.add_argument("--hands", default=",".join(TRAINING_HANDS))
     ap.add_argument("--batches", type=int, default=12)
     ap.add_argument("--seed", type=int, default=7, help="draws (with --val-objects: the training run's seed)")
     ap.add_argument("--val-objects", type=int, default=0,

@@ -34,6 +34,7 @@ import pandas as pd
 
 from ggn_bench.generators.heuristic import HeuristicGenerator
 from ggn_bench.hands import load_hand
+from ggn_bench.hands.names import PAPER_ORDER
 from ggn_bench.objects import load_object
 from ggn_bench.sim import hand_physics
 from ggn_bench.sim.protocol import Protocol
@@ -102,7 +103,7 @@ def simulate(config: str, hand_name: str, grasps: pd.DataFrame, source: Path) ->
         out = []
         for obj_name, rows in grasps[grasps["hand"] == hand_name].groupby("object", sort=True):
             obj = load_object(obj_name)
-            from ggn_bench.grasp import GraspBatch
+            from ggn_bench.generators.grasp import GraspBatch
 
             batch = GraspBatch(hand_name, np.stack(rows["palm_pose"].map(np.asarray)), np.stack(rows["q"].map(np.asarray)))
             results = GraspEvaluator(hand, obj, protocol).run(batch.q, batch.root_poses(hand))
@@ -150,7 +151,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/hand-physics"))
     ap.add_argument("--grasps", type=int, default=10, help="per (hand, object, grasp source)")
     ap.add_argument("--ggn", type=int, default=0, help="also GraspGraphNet grasps per (hand, object)")
-    ap.add_argument("--hands", default="barrett,allegro,shadow,leap")
+    ap.add_argument("--hands", default=",".join(PAPER_ORDER))
     ap.add_argument("--configs", default=",".join(CONFIGS))
     args = ap.parse_args()
     hands = args.hands.split(",")

@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from ggn_bench.generators.base import GeneratorBase
-from ggn_bench.grasp import GraspBatch
+from ggn_bench.generators.grasp import GraspBatch
 
 
 class RaisingGenerator(GeneratorBase):

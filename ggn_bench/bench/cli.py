@@ -1,4 +1,4 @@
-"""``ggn-bench run``: parse, resolve names, show progress, print a summary."""
+"""``ggn-bench run``, ``methods`` and ``verify``: parse, resolve names, show progress, print a summary."""
 
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from ggn_bench.bench.run import RunConfig, run_benchmark
 from ggn_bench.errors import GGNError
-from ggn_bench.run import RunConfig, run_benchmark
 from ggn_bench.sim.protocol import Protocol
 
 console = Console(stderr=True, highlight=False)
@@ -139,3 +139,29 @@ def methods_command() -> None:
 
     for name, target in sorted(available_methods().items()):
         print(f"{name}\t{target}")
+
+
+def verify_command(
+    run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
+    pairs: Annotated[int, typer.Option("--pairs", min=1, help="How many (hand, object) pairs to sample.")] = 5,
+    per_pair: Annotated[int, typer.Option("--per-pair", min=1, help="Trials to re-simulate per pair.")] = 4,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the sample.")] = 0,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run` (default: the run's own).")] = None,
+    preset: Annotated[str | None, typer.Option("--preset", help="Object processing preset (default: the run's own).")] = None,
+    mode: Annotated[str, typer.Option("--mode", help="auto (bitwise on the machine that made the run, else statistical), bitwise or statistical.")] = "auto",
+    margin_mm: Annotated[float, typer.Option("--margin-mm", min=0.0, help="Statistical check: displacements this close to the threshold are borderline.")] = 5.0,
+    jitter: Annotated[int, typer.Option("--jitter", min=1, help="Statistical check: jittered copies per trial (palm moved 1 um) that decide borderline.")] = 4,
+    alpha: Annotated[float, typer.Option("--alpha", min=0.0, max=1.0, help="Statistical check: significance of a real disagreement.")] = 0.01,
+) -> None:
+    """Re-simulate a sample of a run's trials; fail (exit 1) on a real disagreement with the stored ones.
+
+    On the machine that made the run every trial must come back bit-identical; elsewhere outcomes
+    may differ only for borderline trials, and the success rate must agree (docs/reproducibility.md)."""
+    from ggn_bench.bench.verify import verify_run
+    from ggn_bench.store import find_run
+
+    result = verify_run(find_run(run), pairs=pairs, per_pair=per_pair, seed=seed, hand_source=hand_source,
+                        preset=preset, mode=mode, margin_m=margin_mm / 1000.0, jitter=jitter, alpha=alpha)
+    typer.echo(result.summary(), nl=False)
+    if not result.passed:
+        raise typer.Exit(1)

@@ -1,4 +1,6 @@
-"""What decides whether a stored trial re-simulates to the same bits: the machine's facts.
+"""What a run or a dataset records about how it was made: per-pair seeds, package versions,
+the commit, and the machine's facts, which decide whether a stored trial re-simulates to the
+same bits.
 
 PhysX (CPU) is deterministic on one machine (``enable_enhanced_determinism``, one fresh scene
 per trial) but not across machines, and every contact solve amplifies a last-bit difference
@@ -20,15 +22,46 @@ import hashlib
 import json
 import os
 import platform
+import subprocess
 from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+from ggn_bench import __version__, paths
+
 # instruction-set flags that can change floating-point results (dispatch or approximations)
 SIMD_FLAGS = ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "fma4", "avx512f", "avx512dq",
               "avx512vl", "avx512bw", "avx512er", "amx_tile", "sse4a", "xop")
 SIMULATION_PACKAGES = ("sapien", "numpy", "torch", "trimesh", "coacd")
+
+
+def pair_seed(seed: int, hand: str, obj: str) -> int:
+    """A per-(hand, object) seed: results do not depend on grid order or on what else ran."""
+    h = hashlib.sha256(f"{seed}|{hand}|{obj}".encode()).digest()
+    return int.from_bytes(h[:4], "little")
+
+
+def package_versions() -> dict[str, str]:
+    out = {"ggn-bench": __version__}
+    for pkg in ("torch", "sapien", "numpy", "trimesh", "coacd", "yourdfpy", "pandas"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "absent"
+    return out
+
+
+def git_commit() -> str:
+    """HEAD of the checkout the package runs from, with ``+dirty`` for uncommitted changes."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(paths.REPO_DIR), *args], capture_output=True,
+                              text=True, timeout=5).stdout.strip()
+    try:
+        head = git("rev-parse", "HEAD")
+        return f"{head}+dirty" if head and git("status", "--porcelain", "--untracked-files=no") else head
+    except (OSError, subprocess.SubprocessError):
+        return ""
 
 
 def _cpuinfo() -> dict[str, str]:

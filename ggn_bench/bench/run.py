@@ -10,19 +10,13 @@ same command resumes without duplicating a row.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import dataclasses
-import hashlib
 import math
-import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 import warnings
 from collections.abc import Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -32,11 +26,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ggn_bench import __version__, paths
+from ggn_bench.bench.grid import WorkerPool
+from ggn_bench.bench.provenance import git_commit, machine_facts, package_versions, pair_seed
 from ggn_bench.errors import GGNError
-from ggn_bench.generators.registry import create_generator
-from ggn_bench.grasp import GraspBatch, problems
-from ggn_bench.machine import machine_facts
+from ggn_bench.generators.grasp import GraspBatch, problems
+from ggn_bench.generators.registry import create_generator, option_defaults
 from ggn_bench.sim.protocol import Protocol
 from ggn_bench.store import DEFAULT_PRESET, TRIAL_SCHEMA, Run, RunMeta, hand_source_digest, open_run
 
@@ -94,46 +88,16 @@ class RunSummary:
     interrupted: bool = False
 
 
-def pair_seed(seed: int, hand: str, obj: str) -> int:
-    """A per-(hand, object) seed: results do not depend on grid order or on what else ran."""
-    h = hashlib.sha256(f"{seed}|{hand}|{obj}".encode()).digest()
-    return int.from_bytes(h[:4], "little")
-
-
-# ---- provenance ---------------------------------------------------------------------------------
-def _package_versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"ggn-bench": __version__}
-    for pkg in ("torch", "sapien", "numpy", "trimesh", "coacd", "yourdfpy", "pandas"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "absent"
-    return out
-
-
-def _git_commit() -> str:
-    """HEAD of the checkout the package runs from, with ``+dirty`` for uncommitted changes."""
-    def git(*args: str) -> str:
-        return subprocess.run(["git", "-C", str(paths.REPO_DIR), *args], capture_output=True,
-                              text=True, timeout=5).stdout.strip()
-    try:
-        head = git("rev-parse", "HEAD")
-        return f"{head}+dirty" if head and git("status", "--porcelain", "--untracked-files=no") else head
-    except (OSError, subprocess.SubprocessError):
-        return ""
-
-
 def make_meta(cfg: RunConfig, method_version: str) -> RunMeta:
     return RunMeta(
         method=cfg.method, method_version=method_version, options=dict(sorted(cfg.options.items())),
         protocol=cfg.protocol.to_dict(), protocol_hash=cfg.protocol.hash, seed=cfg.seed, grasps=cfg.grasps,
         created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        packages=_package_versions(), git_commit=_git_commit(), machine=machine_facts(),
+        packages=package_versions(), git_commit=git_commit(), machine=machine_facts(),
         object_preset=cfg.object_preset, object_scale=cfg.object_scale,
         hand_source=str(cfg.hand_source) if cfg.hand_source is not None else None,
         hand_source_digest=hand_source_digest(cfg.hand_source) if cfg.hand_source is not None else None,
+        resolved_options=dict(sorted({**option_defaults(cfg.method), **cfg.options}.items())),
     )
 
 
@@ -210,49 +174,9 @@ def generate_timed(generator, hand, obj, n: int, seed: int, limit_s: float) -> t
 _WORKER_CACHE: dict[tuple, Any] = {}
 
 
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
-    """End this worker when the runner that started it dies (kill -9, SIGTERM, a crash).
-
-    A pool's workers are re-parented to PID 1 and would otherwise finish their job and stay
-    idle for ever. Linux delivers SIGKILL at once (``PR_SET_PDEATHSIG``); elsewhere, and as a
-    backstop, a daemon thread exits the process when the parent is gone."""
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent_pid:  # died before the line above took effect
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(poll_s)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
-
-
-def _worker_init(parent_pid: int) -> None:
-    import torch
-
-    exit_with_parent(parent_pid)
-    torch.set_num_threads(1)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-
-
-def object_args(preset: str, scale: float | None, obj_name: str) -> dict[str, Any]:
-    """Keyword arguments of ``load_object`` for one object of a run: the preset, and the
-    run's ``--scale`` for mesh files (registered objects are in metres already)."""
-    from ggn_bench.objects.sources import is_mesh_path
-
-    args: dict[str, Any] = {"preset": preset}
-    if scale is not None and is_mesh_path(obj_name):
-        args["scale"] = scale
-    return args
-
-
 def _object_args(cfg: RunConfig, obj_name: str) -> dict[str, Any]:
+    from ggn_bench.objects import object_args
+
     return object_args(cfg.object_preset, cfg.object_scale, obj_name)
 
 
@@ -283,21 +207,6 @@ def _simulator_failure(reason: str) -> dict:
     return dataclasses.asdict(failed_trial(reason))
 
 
-class _InlineExecutor:
-    """workers=1: simulate in this process (same results, easier to debug)."""
-
-    def submit(self, fn, *args) -> Future:
-        fut: Future = Future()
-        try:
-            fut.set_result(fn(*args))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future
-            fut.set_exception(exc)
-        return fut
-
-    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
-        pass
-
-
 # ---- rows ------------------------------------------------------------------------------------------------------
 def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: float,
           reasons: list[str | None], sims: dict[int, dict]) -> pd.DataFrame:
@@ -322,6 +231,22 @@ def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: fl
             "failure": reasons[i] if reasons[i] is not None else (s.get("failure") if s else None),
         })
     return pd.DataFrame.from_records(records, columns=TRIAL_SCHEMA.names)
+
+
+def _submit_trials(executor: WorkerPool, cfg: RunConfig, hand, obj_name: str, batch: GraspBatch | None,
+                   ok: list[int]) -> list[tuple[list[int], Any]]:
+    """The trials of the grasps ``ok`` as one job per worker: [(grasp indices, future)]."""
+    if not ok or batch is None:
+        return []
+    root_T = batch.root_poses(hand)
+    per = max(1, -(-len(ok) // max(cfg.workers, 1)))
+    futures = []
+    for k in range(0, len(ok), per):
+        idx = ok[k:k + per]
+        futures.append((idx, executor.submit(
+            simulate_job, hand.name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
+            _object_args(cfg, obj_name), cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx])))
+    return futures
 
 
 # ---- the grid ------------------------------------------------------------------------------------------------
@@ -355,9 +280,6 @@ def _run_grid(cfg: RunConfig, generator, run: Run, emit) -> RunSummary:
     summary = RunSummary(run.path, len(pairs), len(pairs) - len(todo))
     emit({"event": "start", "run_dir": str(run.path), "pairs": len(pairs), "todo": len(todo), "grasps": cfg.grasps})
 
-    executor = (_InlineExecutor() if cfg.workers <= 1 else
-                ProcessPoolExecutor(max_workers=cfg.workers, initializer=_worker_init, initargs=(os.getpid(),),
-                                    mp_context=__import__("multiprocessing").get_context("spawn")))
     in_flight: list[tuple[Any, ...]] = []
     warmed: set[str] = set()
 
@@ -391,7 +313,7 @@ def _run_grid(cfg: RunConfig, generator, run: Run, emit) -> RunSummary:
         emit({"event": "chunk", "hand": hand.name, "object": obj.name, "trials": len(rows),
               "successes": int(rows["success"].sum())})
 
-    try:
+    with WorkerPool(cfg.workers) as executor:
         for hand_name, obj_name in todo:
             hand = load_hand(hand_name, cfg.hand_source)
             obj = load_object(obj_name, **_object_args(cfg, obj_name))
@@ -405,27 +327,16 @@ def _run_grid(cfg: RunConfig, generator, run: Run, emit) -> RunSummary:
                 batch, spg, failure = generate_timed(generator, hand, obj, cfg.grasps, seed, cfg.time_limit_s)
             reasons = [failure] * cfg.grasps if batch is None else problems(batch, hand, cfg.grasps)
             ok = [i for i, r in enumerate(reasons) if r is None]
-            futures = []
-            if ok:
-                root_T = batch.root_poses(hand) if batch is not None else None
-                per = max(1, -(-len(ok) // max(cfg.workers, 1)))
-                for k in range(0, len(ok), per):
-                    idx = ok[k:k + per]
-                    try:
-                        futures.append((idx, executor.submit(
-                            simulate_job, hand_name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
-                            _object_args(cfg, obj_name), cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx])))
-                    except BrokenProcessPool:
-                        raise worker_died(f"hand '{hand_name}' on object '{obj_name}'") from None
+            try:
+                futures = _submit_trials(executor, cfg, hand, obj_name, batch, ok)
+            except BrokenProcessPool:
+                raise worker_died(f"hand '{hand_name}' on object '{obj_name}'") from None
             in_flight.append((hand, obj, batch, spg, reasons, futures))
             # keep at most one pair queued behind the one being simulated
             while len(in_flight) > 1 or (in_flight and all(f.done() for _, f in in_flight[0][5])):
                 finish(in_flight.pop(0))
         while in_flight:
             finish(in_flight.pop(0))
-    except KeyboardInterrupt:
-        summary.interrupted = True
-    finally:
-        executor.shutdown(wait=not summary.interrupted, cancel_futures=True)
+    summary.interrupted = executor.interrupted
     emit({"event": "end", **summary.__dict__})
     return summary

@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ggn_bench.bench.provenance import machine_facts, same_machine
 from ggn_bench.errors import GGNError
-from ggn_bench.grasp import GraspBatch
-from ggn_bench.machine import machine_facts, same_machine
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.sim.protocol import Protocol
 from ggn_bench.stats import drop_test
 from ggn_bench.store import load_meta, read_chunks
@@ -227,8 +227,7 @@ def verify_run(run_dir: Path, *, pairs: int = 5, per_pair: int = 4, seed: int = 
 
     The object preset, scale and hand source are the run's own (from meta.json) unless given."""
     from ggn_bench.hands import load_hand
-    from ggn_bench.objects import load_object
-    from ggn_bench.run import object_args
+    from ggn_bench.objects import load_object, object_args
     from ggn_bench.sim.sapien_eval import GraspEvaluator
 
     meta = load_meta(run_dir)

@@ -4,7 +4,7 @@ A learned grasp lands near a good one, but the perturbation test is unforgiving 
 errors: a palm or finger a few millimetres inside the object is pushed out by the solver and
 throws the object off, and a finger hovering above the surface never touches it (the squeeze
 closes only 15 % of the remaining range). The training grasps were settled onto the object
-before they were validated (``ggn_bench/data/settle.py``); this applies the same geometry to a
+before they were validated (``ggn_bench/contact/settle.py``); this applies the same geometry to a
 generator's output, in three deterministic steps against the object's signed distance field
 (of its convex parts, the simulator's collision geometry):
 
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.data.sdf import SDFQuery
-from ggn_bench.data.settle import FingerSettler, least_free
+from ggn_bench.contact.sdf import SDFQuery
+from ggn_bench.contact.settle import FingerSettler, least_free
 from ggn_bench.hands.model import HandModel
 
 

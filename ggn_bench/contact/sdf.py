@@ -8,7 +8,7 @@ once per asset and cached as ``<cache>/sdf/<asset_hash>-r<res>-v<version>.npz``:
   (samples buried inside another part are dropped), so the depth of a point inside
   overlapping parts is its depth in the union;
 * sign: negative inside any convex part (the half-space test of
-  ``ggn_bench/sim/penetration.py``).
+  ``ggn_bench/contact/penetration.py``).
 
 Queries interpolate trilinearly (``torch.nn.functional.grid_sample``, differentiable in the
 query points) a grid of (distance, gradient) channels; beyond the grid the distance grows with
@@ -26,10 +26,10 @@ import torch
 import trimesh
 from scipy.spatial import cKDTree
 
+from ggn_bench.contact.penetration import HalfSpaces, chunks, part_planes
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import atomic_write
 from ggn_bench.paths import cache_dir
-from ggn_bench.sim.penetration import HalfSpaces, chunks, part_planes
 
 SDF_VERSION = 1
 DEFAULT_RESOLUTION = 64

@@ -9,7 +9,7 @@ simulator's geometry), then bisects to within a small fraction of the range. Fin
 in contact stay where they are; abduction joints never move.
 
 ``release`` is the converse, for grasps that come out of a model rather than the optimiser:
-every finger that enters the object opens until it is free (``ggn_bench/refine.py``).
+every finger that enters the object opens until it is free (``ggn_bench/contact/refine.py``).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ggn_bench.data.sdf import SDFQuery
+from ggn_bench.contact.sdf import SDFQuery
+from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.hands.model import HandModel
-from ggn_bench.sim.squeeze import squeeze_targets
 
 
 def least_free(inside_at, inside: np.ndarray, steps: int = 12, refine: int = 4) -> np.ndarray:

@@ -14,9 +14,9 @@ import dataclasses
 import time
 from pathlib import Path
 
+from ggn_bench.contact.sdf import load_sdf
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.runner import SynthJob, run_synthesis
-from ggn_bench.data.sdf import load_sdf
 from ggn_bench.data.synth import recipe as recipe_config
 from ggn_bench.diversity import grasp_diversity
 from ggn_bench.objects import load_object

@@ -13,6 +13,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from ggn_bench.hands.names import TRAINING_HANDS
+
 app = typer.Typer(help="Grasp datasets: synthesize (any hand), import CMapDataset, statistics.",
                   no_args_is_help=True, add_completion=False)
 console = Console(stderr=True, highlight=False)
@@ -105,7 +107,7 @@ def synth_command(
 @app.command("bench")
 def bench_command(
     recipes: Annotated[str, typer.Option("--recipes", help="Comma list of recipes (fast, approach, dexgraspnet).")] = "fast",
-    hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = "allegro,shadow,barrett",
+    hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = ",".join(TRAINING_HANDS),
     objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
     per_object: Annotated[int, typer.Option("--per-object", "-n")] = 30,
     workers: Annotated[int, typer.Option("--workers", "-j")] = 2,
@@ -175,7 +177,7 @@ def stats_command(
     by_object: Annotated[bool, typer.Option("--by-object", help="Also list every (hand, object).")] = False,
 ) -> None:
     """Per hand (and object): grasp counts, simulation success, penetration, synthesis pass rate."""
-    from ggn_bench.data.stats import dataset_stats
+    from ggn_bench.data.summary import dataset_stats
 
     st = dataset_stats(root)
     if as_json:

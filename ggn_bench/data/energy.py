@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.data.sdf import SDFQuery
+from ggn_bench.contact.sdf import SDFQuery
 from ggn_bench.errors import GGNError
 from ggn_bench.geometry import rot6d_to_matrix
 from ggn_bench.hands.model import HandModel

@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import atomic_write
-from ggn_bench.store import _slug
+from ggn_bench.store import slug
 
 FORMAT_VERSION = 1
 
@@ -78,7 +78,7 @@ class GraspDataset:
 
     # ---- pairs --------------------------------------------------------------------------------
     def path(self, hand: str, obj: str) -> Path:
-        return self.root / "grasps" / _slug(hand) / f"{_slug(obj)}.parquet"
+        return self.root / "grasps" / slug(hand) / f"{slug(obj)}.parquet"
 
     def has(self, hand: str, obj: str) -> bool:
         return self.path(hand, obj).is_file()

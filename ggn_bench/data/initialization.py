@@ -17,9 +17,9 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.geometry import farthest_point_indices
 from ggn_bench.hands.model import HandModel
-from ggn_bench.sim.squeeze import squeeze_targets
 
 FRONT_OF_PALM = 0.06  # m: where the squeeze rule's object centre is taken to be
 

@@ -11,12 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing as mp
-import queue as queue_mod
-import signal
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -24,6 +21,8 @@ from typing import Any
 
 import pandas as pd
 
+from ggn_bench.bench.grid import WorkerPool, send_event
+from ggn_bench.bench.provenance import git_commit, package_versions
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.synth import PairReport, SynthConfig, synthesize_pair
 from ggn_bench.errors import GGNError
@@ -61,47 +60,14 @@ class SynthSummary:
         return sum(r.kept for r in self.reports)
 
 
-# ---- worker side ------------------------------------------------------------------------------
-_EVENTS: Any = None  # the parent's event queue, set in each worker
-
-
-def _worker_init(events) -> None:
-    import torch
-
-    global _EVENTS
-    torch.set_num_threads(1)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-    _EVENTS = events
-
-
 def _pair_job(hand_name: str, obj_name: str, cfg: SynthConfig, seed: int, hand_source: str | None,
-              preset: str, emit: Callable[[dict], None] | None = None) -> tuple[pd.DataFrame, PairReport]:
+              preset: str) -> tuple[pd.DataFrame, PairReport]:
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object
 
     hand = load_hand(hand_name, Path(hand_source) if hand_source else None)
     obj = load_object(obj_name, preset=preset)
-    events = _EVENTS
-    send = emit or (events.put if events is not None else None)
-    return synthesize_pair(hand, obj, cfg, seed, send)
-
-
-class _Inline:
-    """workers=1: run pairs in this process (same results; easier to debug and profile)."""
-
-    def __init__(self, emit: Callable[[dict], None]) -> None:
-        self.emit = emit
-
-    def submit(self, fn, *args) -> Future:
-        fut: Future = Future()
-        try:
-            fut.set_result(fn(*args, self.emit))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future
-            fut.set_exception(exc)
-        return fut
-
-    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
-        pass
+    return synthesize_pair(hand, obj, cfg, seed, send_event)
 
 
 # ---- parent side ------------------------------------------------------------------------------
@@ -120,8 +86,6 @@ def config_identity(config: dict[str, Any]) -> dict[str, Any]:
 
 
 def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
-    from ggn_bench.run import _git_commit, _package_versions
-
     old = ds.manifest()
     config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
     # read the old config through SynthConfig, so that a field added later at its default matches
@@ -137,8 +101,8 @@ def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
         "objects": sorted(set(old.get("objects", [])) | set(job.objects)),
         "object_preset": job.object_preset,
         "hand_source": str(job.hand_source) if job.hand_source else None,
-        "packages": _package_versions(),
-        "git_commit": _git_commit(),
+        "packages": package_versions(),
+        "git_commit": git_commit(),
         "created": old.get("created") or datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "pairs": dict(old.get("pairs", {})),
     }
@@ -159,28 +123,6 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
     emit({"event": "start", "pairs": len(pairs), "todo": len(todo), "per_object": job.config.per_object})
     t0 = time.perf_counter()
 
-    events = None
-    threads = None
-    if job.workers <= 1:
-        import torch
-
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)  # as in a worker: intra-op threads only fight the simulator
-        executor: Any = _Inline(emit)
-    else:
-        ctx = mp.get_context("spawn")
-        manager = ctx.Manager()
-        events = manager.Queue()
-        executor = ProcessPoolExecutor(max_workers=job.workers, mp_context=ctx, initializer=_worker_init,
-                                       initargs=(events,))
-
-    def drain() -> None:
-        while events is not None:
-            try:
-                emit(events.get_nowait())
-            except queue_mod.Empty:
-                return
-
     def finish(hand: str, obj: str, fut: Future) -> None:
         rows, report = fut.result()
         ds.write(hand, obj, rows)
@@ -192,31 +134,22 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
     src = str(job.hand_source) if job.hand_source else None
     queued = iter(todo)
     pending: list[tuple[str, str, Future]] = []
-    try:
+    with WorkerPool(job.workers, emit, one_thread_inline=True) as pool:
         while True:
             # keep every worker busy, but queue no more: a kill loses only pairs in flight
-            while len(pending) < max(1, job.workers) and (nxt := next(queued, None)) is not None:
+            while len(pending) < pool.workers and (nxt := next(queued, None)) is not None:
                 h, o = nxt
-                pending.append((h, o, executor.submit(_pair_job, h, o, job.config, job.seed, src,
-                                                      job.object_preset)))
+                pending.append((h, o, pool.submit(_pair_job, h, o, job.config, job.seed, src, job.object_preset)))
             if not pending:
                 break
-            drain()
+            pool.drain()
             done = [p for p in pending if p[2].done()]
             for p in done:
                 finish(*p)
                 pending.remove(p)
             if not done:
                 time.sleep(0.2)
-        drain()
-    except KeyboardInterrupt:
-        summary.interrupted = True
-    finally:
-        executor.shutdown(wait=not summary.interrupted, cancel_futures=True)
-        if threads is not None:
-            import torch
-
-            torch.set_num_threads(threads)
+    summary.interrupted = pool.interrupted
     summary.seconds = time.perf_counter() - t0
     emit({"event": "end", "seconds": summary.seconds, "interrupted": summary.interrupted})
     return summary

@@ -47,6 +47,9 @@ import pandas as pd
 import torch
 import trimesh
 
+from ggn_bench.bench.provenance import pair_seed
+from ggn_bench.contact.sdf import DEFAULT_RESOLUTION, SDFQuery, load_sdf
+from ggn_bench.contact.settle import FingerSettler
 from ggn_bench.data.energy import (
     ContactSlots,
     Energy,
@@ -59,12 +62,9 @@ from ggn_bench.data.energy import (
 from ggn_bench.data.format import GRASP_SCHEMA
 from ggn_bench.data.initialization import InitParams, initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
-from ggn_bench.data.sdf import DEFAULT_RESOLUTION, SDFQuery, load_sdf
-from ggn_bench.data.settle import FingerSettler
 from ggn_bench.errors import GGNError
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands.model import HandModel
-from ggn_bench.run import pair_seed
 from ggn_bench.sim.protocol import Protocol
 
 SYNTH_VERSION = "1"

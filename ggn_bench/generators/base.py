@@ -6,12 +6,12 @@ Generators know hands and objects but never the simulator. ``prepare`` may cache
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import trimesh
 
-from ggn_bench.grasp import GraspBatch
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.hands.model import HandModel
 
 
@@ -36,13 +36,10 @@ class Generator(Protocol):
 
 
 class GeneratorBase:
-    """Convenience base: no-op prepare, options recorded for provenance."""
+    """Convenience base: a no-op prepare (a run records the options itself, in ``RunMeta``)."""
 
     name = "base"
     version = "0"
-
-    def __init__(self, **options: Any) -> None:
-        self.options = options
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         return None

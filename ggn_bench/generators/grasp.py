@@ -24,7 +24,6 @@ class GraspBatch:
     hand: str
     palm_pose: np.ndarray  # (n, 7) xyz + wxyz: palm frame in the object frame
     q: np.ndarray  # (n, J) radians, the hand's actuated-joint order
-    seconds_per_grasp: float = float("nan")  # filled in by the runner, not the generator
     info: dict[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:

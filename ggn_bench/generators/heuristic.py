@@ -20,12 +20,12 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
+from ggn_bench.contact.penetration import part_planes, penetration_depth
+from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.generators.base import GeneratorBase, GraspObject
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
-from ggn_bench.grasp import GraspBatch
 from ggn_bench.hands.model import HandModel
-from ggn_bench.sim.penetration import part_planes, penetration_depth
-from ggn_bench.sim.squeeze import squeeze_targets
 
 
 class HeuristicGenerator(GeneratorBase):
@@ -40,8 +40,6 @@ class HeuristicGenerator(GeneratorBase):
                 raise ValueError(f"{key} must be >= {low}, got {value}")
         if not abs(float(standoff)) < 0.5:  # also refuses NaN
             raise ValueError(f"standoff must be a distance in metres, |standoff| < 0.5, got {standoff}")
-        super().__init__(standoff=standoff, close_steps=close_steps, refine_steps=refine_steps,
-                         points_per_link=points_per_link)
         self.refine_steps = int(refine_steps)
         self.standoff = float(standoff)
         self.close_steps = int(close_steps)

@@ -7,7 +7,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ggn_bench.generators.base import GeneratorBase, GraspObject
-from ggn_bench.grasp import GraspBatch
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.hands.model import HandModel
 
 
@@ -16,7 +16,7 @@ class RandomGenerator(GeneratorBase):
     version = "1"
 
     def __init__(self) -> None:  # no options: an --opt is refused, not silently ignored
-        super().__init__()
+        pass
 
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         rng = np.random.default_rng(seed)

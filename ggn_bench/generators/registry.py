@@ -68,23 +68,15 @@ def create_generator(name: str, **options: Any) -> Generator:
     return gen
 
 
-def option_default(name: str, option: str) -> Any | None:
-    """The default value of a method's ``--opt`` option, read off its factory's signature.
-
-    ``None`` when the method, the option or its default is unknown (or the method does not
-    import here): a report that places a default-options run on a sweep needs the value the
-    run actually used, and guessing would put the point at the wrong x.
-    """
+def option_defaults(name: str) -> dict[str, Any]:
+    """Every named ``--opt`` option of a method with a JSON-representable default, read off its
+    factory's signature (recorded in each run, so that a report never asks today's code)."""
     target = available_methods().get(name)
     if target is None:
-        return None
-    try:
-        parameter = inspect.signature(_load(target)).parameters.get(option)
-    except (ImportError, AttributeError, TypeError, ValueError):
-        return None
-    if parameter is None or parameter.default is inspect.Parameter.empty:
-        return None
-    return parameter.default
+        return {}
+    named, _, _ = _parameters(_load(target))
+    return {k: p.default for k, p in named.items()
+            if p.default is not inspect.Parameter.empty and isinstance(p.default, str | int | float | bool | None)}
 
 
 # ---- --opt checking -------------------------------------------------------------------------------

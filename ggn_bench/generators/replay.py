@@ -14,7 +14,7 @@ import pandas as pd
 
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.base import GeneratorBase, GraspObject
-from ggn_bench.grasp import GraspBatch
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.hands.model import HandModel
 
 
@@ -22,10 +22,9 @@ class ReplayGenerator(GeneratorBase):
     name = "replay"
     version = "1"
 
-    def __init__(self, path: str | None = None, **options) -> None:
+    def __init__(self, path: str | None = None) -> None:
         if not path:
             raise GGNError("method 'replay' needs --opt path=FILE (a Parquet grasp file or results run)")
-        super().__init__(path=str(path), **options)
         self.path = Path(path)
         self._table: pd.DataFrame | None = None
 

@@ -8,7 +8,7 @@ frame to the robot-native root pose with the spec's palm transform.
 
 Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``steps`` (K,
 default 3), ``static_world_edges``, ``refine`` (contact refinement of the final grasps,
-``ggn_bench/refine.py``; timed with the generation; off in the published method),
+``ggn_bench/contact/refine.py``; timed with the generation; off in the published method),
 ``threads`` (torch threads during ``generate``, default 1: intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
 caller's setting is restored afterwards), ``allow_unseen_hands``; and
 ``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from ggn_bench.data.sdf import SDFQuery, compute_sdf, load_sdf
+from ggn_bench.contact.refine import ContactRefiner
+from ggn_bench.contact.sdf import SDFQuery, compute_sdf, load_sdf
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.base import GeneratorBase, GraspObject
+from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
-from ggn_bench.grasp import GraspBatch
 from ggn_bench.graspgraphnet.checkpoint import check_hand, load_checkpoint
 from ggn_bench.graspgraphnet.encoders import HandContext
 from ggn_bench.graspgraphnet.flow import integrate, start_palms
@@ -35,7 +36,6 @@ from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
 from ggn_bench.hands.model import HandModel
-from ggn_bench.refine import ContactRefiner
 
 GENERATOR_VERSION = "1"
 # option -> (ModelConfig field, value of that field when the option is on)
@@ -53,7 +53,6 @@ class GraspGraphNetGenerator(GeneratorBase):
                  direct_regression: bool | None = None, **options: Any) -> None:
         if options:
             raise TypeError(f"unknown graspgraphnet options: {', '.join(sorted(options))}")
-        super().__init__(checkpoint=checkpoint, steps=steps, static_world_edges=static_world_edges, refine=refine)
         self.refine = bool(refine)
         if int(steps) < 1:
             raise GGNError(f"graspgraphnet: steps must be >= 1, got {steps}")

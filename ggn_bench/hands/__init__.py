@@ -1,17 +1,30 @@
-"""Robot hands: specs, kinematic graphs with batched FK, finger ablation and the registry."""
+"""Robot hands: specs, kinematic graphs with batched FK, finger ablation and the registry.
 
-from ggn_bench.hands.model import HandModel, KinematicGraph
-from ggn_bench.hands.registry import get_spec, hand_names, load_hand, registered_hands
-from ggn_bench.hands.spec import FingerSpec, HandSpec, load_spec
+Names load on first use, so that ``ggn_bench.hands.names`` (the paper's hand order and the
+variant names, which the report needs) imports no torch or trimesh.
+"""
 
-__all__ = [
-    "FingerSpec",
-    "HandModel",
-    "HandSpec",
-    "KinematicGraph",
-    "get_spec",
-    "hand_names",
-    "load_hand",
-    "load_spec",
-    "registered_hands",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_WHERE = {
+    "HandModel": "ggn_bench.hands.model",
+    "KinematicGraph": "ggn_bench.hands.model",
+    "get_spec": "ggn_bench.hands.registry",
+    "hand_names": "ggn_bench.hands.registry",
+    "load_hand": "ggn_bench.hands.registry",
+    "registered_hands": "ggn_bench.hands.registry",
+    "FingerSpec": "ggn_bench.hands.spec",
+    "HandSpec": "ggn_bench.hands.spec",
+    "load_spec": "ggn_bench.hands.spec",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(_WHERE[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,13 +11,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ggn_bench.errors import HandError
-from ggn_bench.hands.spec import SPEC_FILENAME, FingerSpec, HandSpec
+from ggn_bench.hands.names import variant_name
+from ggn_bench.hands.spec import SPEC_FILENAME, HandSpec
 from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf, subtree_links
-
-
-def variant_name(base: str, fingers: Sequence[FingerSpec]) -> str:
-    ids = sorted({f.id.lower() for f in fingers}, key=lambda s: (len(s), s))
-    return f"{base}_wo_{'_'.join(ids)}"
 
 
 def ablate_hand(spec: HandSpec, remove: Sequence[str], out_root: Path) -> HandSpec:
@@ -28,7 +24,7 @@ def ablate_hand(spec: HandSpec, remove: Sequence[str], out_root: Path) -> HandSp
     kept = tuple(f for f in spec.fingers if f not in removed)
     if not kept:
         raise HandError(f"hand '{spec.name}': cannot remove every finger")
-    name = variant_name(spec.name, removed)
+    name = variant_name(spec.name, [f.id for f in removed])
     tree = read_urdf_tree(spec.urdf)
     gone_links: set[str] = set()
     for f in removed:

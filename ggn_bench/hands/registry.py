@@ -20,12 +20,11 @@ from pathlib import Path
 
 from ggn_bench import paths
 from ggn_bench.errors import GGNError, HandError
-from ggn_bench.hands.ablate import ablate_hand, variant_name
+from ggn_bench.hands.ablate import ablate_hand
 from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.names import is_variant, parse_variant, variant_name
 from ggn_bench.hands.spec import SPEC_FILENAME, HandSpec, load_spec
 from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf
-
-VARIANT_RE = re.compile(r"^(?P<base>.+?)_wo_(?P<fingers>f\d+(?:_f\d+)*)$", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ def registered_hands(warn: bool = True) -> list[HandEntry]:
                 _warn_once(f"hand '{e.name}' skipped: {exc}")
             continue
         out.append(e)
-        variants += [HandEntry(variant_name(e.name, [f]), "ablation", e.name, (f.id,)) for f in found]
+        variants += [HandEntry(variant_name(e.name, [f.id]), "ablation", e.name, (f.id,)) for f in found]
     return out + variants
 
 
@@ -146,11 +145,11 @@ def _source_root(hand_source: Path) -> Path:
 def get_spec(name: str, hand_source: Path | None = None) -> HandSpec:
     """The spec for any hand name, generating finger-removal variants on first use."""
     hand_source = hand_source or hand_source_from_env()
-    m = VARIANT_RE.match(name)
-    if m and name not in base_spec_paths() and name not in user_spec_paths():
-        base = _load_named_spec(m["base"], hand_source)
-        fingers = [base.finger(f.upper()) for f in m["fingers"].split("_")]
-        canonical = variant_name(base.name, fingers)
+    variant = parse_variant(name)
+    if variant and name not in base_spec_paths() and name not in user_spec_paths():
+        base = _load_named_spec(variant[0], hand_source)
+        fingers = [base.finger(f) for f in variant[1]]
+        canonical = variant_name(base.name, [f.id for f in fingers])
         root = _source_root(hand_source) if hand_source else paths.generated_hands_dir()
         spec_file = root / canonical / SPEC_FILENAME
         if spec_file.is_file():
@@ -175,7 +174,7 @@ def load_hand(name: str, hand_source: Path | None = None) -> HandModel:
 
 def register_user_hand(name: str, urdf: Path, spec_file: Path | None = None) -> HandSpec:
     """Register a user's URDF under ``name`` (a spec file gives palm frame, fingers, ...)."""
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name) or VARIANT_RE.match(name):
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name) or is_variant(name):
         raise HandError(f"invalid hand name '{name}': use letters, digits, '-' and '_' (not '<hand>_wo_f<k>')")
     if name in base_spec_paths():
         raise HandError(f"'{name}' is a built-in hand; choose another name")

@@ -125,9 +125,7 @@ def _check_link_numbers(path: Path, name: str, link: etree._Element) -> None:
                     _numbers(path, el, attr, owner, count)
 
 
-def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
-    """Parse and check a URDF: XML, names, tree shape, joint limits, mesh files."""
-    path = Path(path)
+def _parse_xml(path: Path) -> etree._ElementTree:
     if not path.is_file():
         raise URDFError(path, "URDF file not found")
     parser = etree.XMLParser(remove_blank_text=True, remove_comments=False)
@@ -138,7 +136,11 @@ def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
     robot = xml.getroot()
     if robot.tag != "robot":
         raise URDFError(path, f"root element is <{robot.tag}>, expected <robot>", robot.sourceline)
+    return xml
 
+
+def _read_links(path: Path, robot: etree._Element) -> dict[str, etree._Element]:
+    """Links by name: each named once, with well-formed numbers."""
     links: dict[str, etree._Element] = {}
     for el in robot.findall("link"):
         name = el.get("name")
@@ -149,10 +151,49 @@ def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
         links[name] = el
     if not links:
         raise URDFError(path, "no <link> elements")
-
     for name, el in links.items():
         _check_link_numbers(path, name, el)
+    return links
 
+
+def _check_joint(path: Path, name: str, el: etree._Element, links: dict[str, etree._Element],
+                 parent_joint: dict[str, str]) -> tuple[str, str]:
+    """One joint's type, numbers, links, limits and axis; returns its (parent, child) links."""
+    jtype = el.get("type")
+    if jtype not in SUPPORTED:
+        raise URDFError(path, f"joint '{name}' has unsupported type '{jtype}'", el.sourceline)
+    _check_joint_numbers(path, name, el)
+    parent_el, child_el = el.find("parent"), el.find("child")
+    if parent_el is None or child_el is None:
+        raise URDFError(path, f"joint '{name}' lacks <parent> or <child>", el.sourceline)
+    parent, child = parent_el.get("link"), child_el.get("link")
+    for role, link in (("parent", parent), ("child", child)):
+        if link not in links:
+            raise URDFError(path, f"joint '{name}' {role} link '{link}' is not defined", el.sourceline)
+    if child in parent_joint:
+        raise URDFError(path, f"link '{child}' has two parent joints ('{parent_joint[child]}', '{name}')",
+                        el.sourceline)
+    if jtype in ("revolute", "prismatic"):
+        limit = el.find("limit")
+        if limit is None or limit.get("lower") is None or limit.get("upper") is None:
+            raise URDFError(path, f"{jtype} joint '{name}' has no <limit lower upper>", el.sourceline)
+        lo = _number(path, limit, "lower", f"joint '{name}'")
+        hi = _number(path, limit, "upper", f"joint '{name}'")
+        if not lo <= hi:
+            raise URDFError(path, f"joint '{name}' has lower limit {lo} > upper {hi}", limit.sourceline)
+    if jtype in MOVABLE:
+        axis = el.find("axis")
+        if axis is not None:
+            vals = _numbers(path, axis, "xyz", f"joint '{name}'", 3)
+            if vals is not None and sum(v * v for v in vals) < 1e-12:
+                raise URDFError(path, f"joint '{name}' has a zero axis <axis xyz=\"{axis.get('xyz')}\">",
+                                axis.sourceline)
+    return parent, child
+
+
+def _read_joints(path: Path, robot: etree._Element, links: dict[str, etree._Element]
+                 ) -> tuple[dict[str, etree._Element], dict[str, str], dict[str, list[str]]]:
+    """(joints by name, parent joint per child link, child links per link); mimics resolved."""
     joints: dict[str, etree._Element] = {}
     parent_joint: dict[str, str] = {}
     children: dict[str, list[str]] = defaultdict(list)
@@ -162,46 +203,20 @@ def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
             raise URDFError(path, "a <joint> has no name", el.sourceline)
         if name in joints:
             raise URDFError(path, f"duplicate joint name '{name}'", el.sourceline)
-        jtype = el.get("type")
-        if jtype not in SUPPORTED:
-            raise URDFError(path, f"joint '{name}' has unsupported type '{jtype}'", el.sourceline)
-        _check_joint_numbers(path, name, el)
-        parent_el, child_el = el.find("parent"), el.find("child")
-        if parent_el is None or child_el is None:
-            raise URDFError(path, f"joint '{name}' lacks <parent> or <child>", el.sourceline)
-        parent, child = parent_el.get("link"), child_el.get("link")
-        for role, link in (("parent", parent), ("child", child)):
-            if link not in links:
-                raise URDFError(path, f"joint '{name}' {role} link '{link}' is not defined", el.sourceline)
-        if child in parent_joint:
-            raise URDFError(
-                path, f"link '{child}' has two parent joints ('{parent_joint[child]}', '{name}')",
-                el.sourceline,
-            )
-        if jtype in ("revolute", "prismatic"):
-            limit = el.find("limit")
-            if limit is None or limit.get("lower") is None or limit.get("upper") is None:
-                raise URDFError(path, f"{jtype} joint '{name}' has no <limit lower upper>", el.sourceline)
-            lo = _number(path, limit, "lower", f"joint '{name}'")
-            hi = _number(path, limit, "upper", f"joint '{name}'")
-            if not lo <= hi:
-                raise URDFError(path, f"joint '{name}' has lower limit {lo} > upper {hi}", limit.sourceline)
-        if jtype in MOVABLE:
-            axis = el.find("axis")
-            if axis is not None:
-                vals = _numbers(path, axis, "xyz", f"joint '{name}'", 3)
-                if vals is not None and sum(v * v for v in vals) < 1e-12:
-                    raise URDFError(path, f"joint '{name}' has a zero axis <axis xyz=\"{axis.get('xyz')}\">",
-                                    axis.sourceline)
+        parent, child = _check_joint(path, name, el, links, parent_joint)
         joints[name] = el
         parent_joint[child] = name
         children[parent].append(child)
-
     for name, el in joints.items():
         mimic = el.find("mimic")
         if mimic is not None and mimic.get("joint") not in joints:
             raise URDFError(path, f"joint '{name}' mimics unknown joint '{mimic.get('joint')}'", mimic.sourceline)
+    return joints, parent_joint, children
 
+
+def _tree_root(path: Path, links: dict[str, etree._Element], parent_joint: dict[str, str],
+               children: dict[str, list[str]]) -> str:
+    """The one root link, after checking that every link hangs below it (no cycle, no forest)."""
     roots = [n for n in links if n not in parent_joint]
     if not roots:
         raise URDFError(path, "kinematic cycle: every link has a parent joint")
@@ -215,16 +230,29 @@ def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
     if len(seen) != len(links):
         cyc = sorted(set(links) - seen)
         raise URDFError(path, f"kinematic cycle through links: {', '.join(cyc)}")
+    return roots[0]
 
+
+def _check_mesh_files(path: Path, robot: etree._Element) -> None:
+    for el in robot.iter("mesh"):
+        fname = el.get("filename")
+        if not fname:
+            raise URDFError(path, "a <mesh> has no filename", el.sourceline)
+        if not resolve_mesh_path(fname, path).is_file():
+            raise URDFError(path, f"mesh file not found: '{fname}'", el.sourceline)
+
+
+def read_urdf_tree(path: Path, check_meshes: bool = True) -> URDFTree:
+    """Parse and check a URDF: XML, names, tree shape, joint limits, mesh files."""
+    path = Path(path)
+    xml = _parse_xml(path)
+    robot = xml.getroot()
+    links = _read_links(path, robot)
+    joints, parent_joint, children = _read_joints(path, robot, links)
+    root = _tree_root(path, links, parent_joint, children)
     if check_meshes:
-        for el in robot.iter("mesh"):
-            fname = el.get("filename")
-            if not fname:
-                raise URDFError(path, "a <mesh> has no filename", el.sourceline)
-            if not resolve_mesh_path(fname, path).is_file():
-                raise URDFError(path, f"mesh file not found: '{fname}'", el.sourceline)
-
-    return URDFTree(path=path.resolve(), xml=xml, root_link=roots[0], parent_joint=parent_joint,
+        _check_mesh_files(path, robot)
+    return URDFTree(path=path.resolve(), xml=xml, root_link=root, parent_joint=parent_joint,
                     joints=joints, links=links)
 
 

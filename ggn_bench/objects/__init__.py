@@ -4,9 +4,9 @@ asset = load_object("proc40/mug", preset="fast")   # builds and caches on first 
 names = resolve_object_set("bench40")               # or "proc40", a comma list, a mesh path
 """
 
-from ggn_bench.objects.asset import DEFAULT_DENSITY, ObjectAsset, load_object
+from ggn_bench.objects.asset import DEFAULT_DENSITY, ObjectAsset, load_object, object_args
 from ggn_bench.objects.build import BuildResult, build_objects
-from ggn_bench.objects.config import DataDirs
+from ggn_bench.objects.config import ObjectDirs
 from ggn_bench.objects.process import PRESETS, PipelineParams
 from ggn_bench.objects.sets import object_sets, resolve_object_set
 from ggn_bench.objects.sources import resolve_source
@@ -15,11 +15,12 @@ __all__ = [
     "DEFAULT_DENSITY",
     "PRESETS",
     "BuildResult",
-    "DataDirs",
+    "ObjectDirs",
     "ObjectAsset",
     "PipelineParams",
     "build_objects",
     "load_object",
+    "object_args",
     "object_sets",
     "resolve_object_set",
     "resolve_source",

@@ -11,7 +11,7 @@ import trimesh
 
 from ggn_bench.objects import cache
 from ggn_bench.objects.build import ensure_built
-from ggn_bench.objects.config import DataDirs
+from ggn_bench.objects.config import ObjectDirs
 from ggn_bench.objects.process import PipelineParams, check_volume
 from ggn_bench.objects.sources import resolve_source
 
@@ -88,6 +88,17 @@ class ObjectAsset:
         )
 
 
+def object_args(preset: str, scale: float | None, obj_name: str) -> dict[str, Any]:
+    """Keyword arguments of ``load_object`` for one object of a run: the preset, and the
+    run's ``--scale`` for mesh files (registered objects are in metres already)."""
+    from ggn_bench.objects.sources import is_mesh_path
+
+    args: dict[str, Any] = {"preset": preset}
+    if scale is not None and is_mesh_path(obj_name):
+        args["scale"] = scale
+    return args
+
+
 def load_object(
     name: str,
     preset: str = "fast",
@@ -95,7 +106,7 @@ def load_object(
     density: float = DEFAULT_DENSITY,
     scale: float | None = None,
     num_points: int = 1024,
-    data: DataDirs | None = None,
+    data: ObjectDirs | None = None,
 ) -> ObjectAsset:
     """The processed object ``name``, built and cached on first use (see ``sources`` for names).
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ggn_bench.errors import GGNError, ObjectError
 from ggn_bench.objects import cache, process
-from ggn_bench.objects.config import DataDirs, config_path
+from ggn_bench.objects.config import ObjectDirs, config_path
 from ggn_bench.objects.process import PipelineParams, ProcessedObject
 from ggn_bench.objects.sources import DATASETS, MissingDataError, ObjectSource, resolve_source
 
@@ -208,7 +208,7 @@ def missing_data_error(label: str, missing: Sequence[MissingDataError], total: i
 
 
 def resolve_sources(
-    names: Sequence[str | ObjectSource], data: DataDirs | None, label: str
+    names: Sequence[str | ObjectSource], data: ObjectDirs | None, label: str
 ) -> list[ObjectSource]:
     """Sources of all names, or one error that lists every missing object."""
     sources, missing = [], []
@@ -246,7 +246,7 @@ def build_objects(
     params: PipelineParams,
     *,
     workers: int = 1,
-    data: DataDirs | None = None,
+    data: ObjectDirs | None = None,
     label: str = "objects",
     on_result: Callable[[BuildResult], None] | None = None,
 ) -> list[BuildResult]:

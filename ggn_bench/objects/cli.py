@@ -24,7 +24,7 @@ from rich.text import Text
 from ggn_bench.errors import ObjectError
 from ggn_bench.objects.asset import DEFAULT_DENSITY, load_object
 from ggn_bench.objects.build import BuildResult, build_objects, resolve_sources
-from ggn_bench.objects.config import DataDirs
+from ggn_bench.objects.config import ObjectDirs
 from ggn_bench.objects.process import PRESETS, PipelineParams
 from ggn_bench.objects.sets import object_sets, resolve_object_set
 from ggn_bench.objects.sources import MissingDataError, resolve_source
@@ -76,7 +76,7 @@ def list_cmd(
     as_json: AsJson = False,
 ) -> None:
     """List the object sets, or the objects of one set and where each comes from."""
-    data = DataDirs.discover(gso_dir, cmap_dir)
+    data = ObjectDirs.discover(gso_dir, cmap_dir)
     if set_name is None:
         rows = []
         for s in object_sets().values():
@@ -149,7 +149,7 @@ def build_cmd(
     as_json: AsJson = False,
 ) -> None:
     """Process every object of a set into the cache (objects already cached are skipped)."""
-    data = DataDirs.discover(gso_dir, cmap_dir)
+    data = ObjectDirs.discover(gso_dir, cmap_dir)
     params = PipelineParams.preset(preset, scale=scale, num_points=num_points)
     sources = resolve_sources(
         resolve_object_set(set_name, data), data, set_name
@@ -203,7 +203,7 @@ def show_cmd(
 ) -> None:
     """Size, convex parts, mass, source and cache path of one object (built on first use)."""
     asset = load_object(
-        name, preset, density=density, scale=scale, data=DataDirs.discover(gso_dir, cmap_dir)
+        name, preset, density=density, scale=scale, data=ObjectDirs.discover(gso_dir, cmap_dir)
     )
     mesh = asset.meta["mesh"]
     info = {

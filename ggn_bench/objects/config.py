@@ -43,7 +43,7 @@ def _config_objects_section() -> dict:
 
 
 @dataclass(frozen=True)
-class DataDirs:
+class ObjectDirs:
     """Dataset directories (``None`` = not configured). Picklable, so workers get the same view."""
 
     gso: Path | None = None
@@ -52,7 +52,7 @@ class DataDirs:
     @classmethod
     def discover(
         cls, gso_dir: str | Path | None = None, cmap_dir: str | Path | None = None
-    ) -> DataDirs:
+    ) -> ObjectDirs:
         """Resolve each directory from the explicit argument, then the environment, then the config."""
         section: dict | None = None
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ggn_bench.errors import ObjectError
 from ggn_bench.objects import procedural
-from ggn_bench.objects.config import DataDirs
+from ggn_bench.objects.config import ObjectDirs
 from ggn_bench.objects.manifests import Manifest, manifests
 from ggn_bench.objects.sources import MissingDataError, is_mesh_path, mesh_path_name, resolvers
 
@@ -28,12 +28,12 @@ class ObjectSet:
 
     name: str
     description: str
-    names: Callable[[DataDirs | None, int | None], list[str]]
+    names: Callable[[ObjectDirs | None, int | None], list[str]]
     needs: tuple[str, ...] = ()  # datasets the listing itself reads
 
 
 def _manifest_set(manifest: Manifest) -> ObjectSet:
-    def names(data: DataDirs | None, count: int | None) -> list[str]:
+    def names(data: ObjectDirs | None, count: int | None) -> list[str]:
         return manifest.names[:count] if count else manifest.names
 
     return ObjectSet(manifest.name, manifest.description, names)
@@ -47,16 +47,16 @@ def gso_names(root: Path) -> list[str]:
     return [f"gso/{n}" for n in sorted(found)]
 
 
-def _gso_train(data: DataDirs | None, count: int | None) -> list[str]:
-    root = (data or DataDirs.discover()).gso
+def _gso_train(data: ObjectDirs | None, count: int | None) -> list[str]:
+    root = (data or ObjectDirs.discover()).gso
     if root is None:
         raise MissingDataError("gso-train", "gso", "no GSO directory is set")
     test = set(manifests()["bench40"].names)
     return [n for n in gso_names(root) if n not in test][:count]
 
 
-def _cmap_train(data: DataDirs | None, count: int | None) -> list[str]:
-    root = (data or DataDirs.discover()).cmap
+def _cmap_train(data: ObjectDirs | None, count: int | None) -> list[str]:
+    root = (data or ObjectDirs.discover()).cmap
     if root is None:
         raise MissingDataError("cmap-train", "cmap", "no CMapDataset directory is set")
     split = root / CMAP_SPLIT_FILE
@@ -70,7 +70,7 @@ def _cmap_train(data: DataDirs | None, count: int | None) -> list[str]:
     return [f"cmap/{i}" for i in present][:count]
 
 
-def _proc_train(data: DataDirs | None, count: int | None) -> list[str]:
+def _proc_train(data: ObjectDirs | None, count: int | None) -> list[str]:
     families = procedural.train_family_order()
     n = PROC_TRAIN_DEFAULT if count is None else count
     return [f"proc-train/{families[i % len(families)]}_{i // len(families):03d}" for i in range(n)]
@@ -112,7 +112,7 @@ def _parse_count(item: str, text: str) -> int:
     return int(text)
 
 
-def resolve_object_set(spec: str, data: DataDirs | None = None) -> list[str]:
+def resolve_object_set(spec: str, data: ObjectDirs | None = None) -> list[str]:
     """Object names of a set, an object name, a mesh path, or a comma list of those (de-duplicated)."""
     names: list[str] = []
     sets = object_sets()

@@ -24,7 +24,7 @@ import trimesh
 
 from ggn_bench.errors import ObjectError
 from ggn_bench.objects import procedural
-from ggn_bench.objects.config import CMAP_ENV, GSO_ENV, DataDirs
+from ggn_bench.objects.config import CMAP_ENV, GSO_ENV, ObjectDirs
 from ggn_bench.objects.manifests import manifests
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb")
@@ -177,16 +177,16 @@ class ProceduralSource(ObjectSource):
 
 # --- resolvers ---------------------------------------------------------------------------
 
-Resolver = Callable[[str, str, DataDirs | None], ObjectSource]
+Resolver = Callable[[str, str, ObjectDirs | None], ObjectSource]
 """(full name, name without the prefix, data directories) -> source."""
 
 
-def _gso_dir(data: DataDirs | None) -> Path | None:
-    return (data or DataDirs.discover()).gso
+def _gso_dir(data: ObjectDirs | None) -> Path | None:
+    return (data or ObjectDirs.discover()).gso
 
 
-def _cmap_dir(data: DataDirs | None) -> Path | None:
-    return (data or DataDirs.discover()).cmap
+def _cmap_dir(data: ObjectDirs | None) -> Path | None:
+    return (data or ObjectDirs.discover()).cmap
 
 
 def gso_model_member(archive: Path) -> str | None:
@@ -203,7 +203,7 @@ def gso_model_member(archive: Path) -> str | None:
     return min(found, key=len) if found else None
 
 
-def _resolve_gso(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
+def _resolve_gso(name: str, rest: str, data: ObjectDirs | None) -> ObjectSource:
     root = _gso_dir(data)
     if root is None:
         raise MissingDataError(name, "gso", "no GSO directory is set")
@@ -221,7 +221,7 @@ def _resolve_gso(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
     )
 
 
-def _resolve_cmap(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
+def _resolve_cmap(name: str, rest: str, data: ObjectDirs | None) -> ObjectSource:
     dataset, plus, obj = rest.partition("+")
     if not plus or not dataset or not obj:
         raise ObjectError(
@@ -239,7 +239,7 @@ def _resolve_cmap(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
 _TRAIN_NAME = re.compile(r"^(?P<family>[a-z_]+)_(?P<index>\d+)$")
 
 
-def _resolve_proc_train(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
+def _resolve_proc_train(name: str, rest: str, data: ObjectDirs | None) -> ObjectSource:
     match = _TRAIN_NAME.match(rest)
     if match is None or match["family"] not in procedural.FAMILIES:
         raise ObjectError(
@@ -250,7 +250,7 @@ def _resolve_proc_train(name: str, rest: str, data: DataDirs | None) -> ObjectSo
     return ProceduralSource(name, family, procedural.train_params(family, index))
 
 
-def _resolve_manifest_shape(name: str, rest: str, data: DataDirs | None) -> ObjectSource:
+def _resolve_manifest_shape(name: str, rest: str, data: ObjectDirs | None) -> ObjectSource:
     manifest = manifests()[name.partition("/")[0]]
     spec = manifest.procedural.get(rest)
     if spec is None:
@@ -284,7 +284,7 @@ def mesh_path_name(name: str) -> str:
     return str(Path(name).expanduser().resolve())
 
 
-def resolve_source(name: str, data: DataDirs | None = None) -> ObjectSource:
+def resolve_source(name: str, data: ObjectDirs | None = None) -> ObjectSource:
     """The source of one object name (see the module docstring for the name forms)."""
     if is_mesh_path(name):
         path = Path(mesh_path_name(name))

@@ -13,9 +13,10 @@ import typer
 from rich.console import Console
 
 from ggn_bench.errors import GGNError
-from ggn_bench.grasp import GraspBatch
-from ggn_bench.render import GraspPicture, render_grasps
-from ggn_bench.report import method_label, success_flags
+from ggn_bench.generators.grasp import GraspBatch
+from ggn_bench.render.draw import GraspPicture, render_grasps
+from ggn_bench.report.frame import success_flags
+from ggn_bench.report.labels import method_label
 from ggn_bench.store import RunMeta, find_run, load_meta, read_chunks
 
 console = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -80,12 +81,12 @@ def render_command(
     count: Annotated[int, typer.Option("--count", min=1, max=20, help="Without --grasp: how many.")] = 4,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="PNG to write "
                                               "(default: <hand>-<object>.png here).")] = None,
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run`.")] = None,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run` (default: the run's own).")] = None,
 ) -> None:
     """Draw trials of a run: the hand's collision geometry on the object, two views per grasp,
     green for a success and red for a failure."""
     from ggn_bench.hands import load_hand
-    from ggn_bench.objects import load_object
+    from ggn_bench.objects import load_object, object_args
 
     run = find_run(run)
     meta = load_meta(run)
@@ -96,10 +97,12 @@ def render_command(
     chosen = select_trials(rows, outcome, grasp, count)
     if chosen.empty:
         raise GGNError(f"{run}: no {outcome.value} trials of {hand} on {object} to draw")
+    if hand_source is None and meta.hand_source is not None:
+        hand_source = Path(meta.hand_source)
     model = load_hand(hand, hand_source)
     if (rows["hand_hash"] != model.spec.content_hash()).any():
         console.print(f"warning: {hand} changed since this run (hand hash differs); drawing it as it is now")
-    obj = load_object(object)
+    obj = load_object(object, **object_args(meta.object_preset, meta.object_scale, object))
     if (rows["object_hash"] != obj.asset_hash).any():
         console.print(f"warning: {object} was processed differently for this run (object hash differs)")
     batch = GraspBatch(hand, np.stack(chosen["palm_pose"].map(np.asarray)), np.stack(chosen["q"].map(np.asarray)))

@@ -24,13 +24,10 @@ from pathlib import Path
 import pandas as pd
 
 from ggn_bench.errors import GGNError
-from ggn_bench.report import (
-    format_rate,
-    hand_sort_key,
-    method_label,
-    refuse_duplicate_trials,
-    success_flags,
-)
+from ggn_bench.hands.names import hand_sort_key
+from ggn_bench.report.frame import refuse_duplicate_trials, success_flags
+from ggn_bench.report.labels import method_label
+from ggn_bench.report.table import format_rate
 from ggn_bench.stats import drop_test, holm_adjust
 from ggn_bench.store import RunMeta, load_results
 

@@ -18,18 +18,16 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ggn_bench.errors import GGNError
-from ggn_bench.report import (
-    AblationComparison,
+from ggn_bench.hands.names import hand_sort_key, is_variant
+from ggn_bench.report.compare import AblationComparison, ablation_comparisons
+from ggn_bench.report.frame import trials_frame
+from ggn_bench.report.labels import label_sort_key
+from ggn_bench.report.sweeps import (
     OptionDefault,
     OptionSweep,
-    ablation_comparisons,
     format_value,
-    hand_sort_key,
-    is_ablated,
-    label_sort_key,
     option_sweeps,
-    registered_option_default,
-    trials_frame,
+    recorded_option_value,
 )
 from ggn_bench.stats import wilson_interval
 from ggn_bench.store import RunMeta
@@ -170,7 +168,7 @@ def plot_sweep(sweep: OptionSweep, out_png: Path) -> Path:
 
 
 def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *,
-                option_default: OptionDefault = registered_option_default) -> list[Path]:
+                option_default: OptionDefault = recorded_option_value) -> list[Path]:
     """The figures into ``out_dir``: ``success.png``, ``per_object.png`` and, where the runs
     hold variants of a method beside its default run, ``ablations.png`` and one
     ``sweep_<method>_<option>.png`` per option swept (base hands)."""
@@ -178,7 +176,7 @@ def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *
     written = [plot_success(df, metas, out_dir / "success.png"),
                plot_per_object(df, metas, out_dir / "per_object.png")]
     tr = trials_frame(df, metas)
-    base = sorted((h for h in tr["hand"].unique() if not is_ablated(h)), key=hand_sort_key)
+    base = sorted((h for h in tr["hand"].unique() if not is_variant(h)), key=hand_sort_key)
     comparisons = ablation_comparisons(tr, base, n_boot=2000, seed=0)
     if comparisons:
         written.append(plot_ablations(comparisons, out_dir / "ablations.png"))

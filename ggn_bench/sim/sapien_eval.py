@@ -24,6 +24,8 @@ import numpy as np
 import torch
 import trimesh
 
+from ggn_bench.contact.penetration import part_planes, penetration_depth
+from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.hands.model import HandModel
 from ggn_bench.sim.hand_physics import (
     drive_force_limits,
@@ -31,9 +33,7 @@ from ggn_bench.sim.hand_physics import (
     physics_urdf,
     virtual_joint_values,
 )
-from ggn_bench.sim.penetration import part_planes, penetration_depth
 from ggn_bench.sim.protocol import Protocol
-from ggn_bench.sim.squeeze import squeeze_targets
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # "Failed to find system libvulkan": harmless on the CPU

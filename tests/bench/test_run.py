@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 import trimesh
 
-from ggn_bench.run import RunConfig, run_benchmark
-from ggn_bench.run_cli import ProgressLines
+from ggn_bench.bench.cli import ProgressLines
+from ggn_bench.bench.run import RunConfig, run_benchmark
 from ggn_bench.store import find_runs, read_chunks
 
 VOLATILE = ["seconds_per_grasp", "sim_seconds"]  # wall-clock measurements

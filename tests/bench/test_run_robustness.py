@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 import trimesh
 
+from ggn_bench.bench.run import RunConfig, run_benchmark
 from ggn_bench.cli import main
 from ggn_bench.errors import GGNError
-from ggn_bench.run import RunConfig, run_benchmark
 from ggn_bench.store import find_runs, load_meta, read_chunks
 
 
@@ -144,10 +144,14 @@ def test_d12_d13_bad_options_are_one_line_errors(capsys, tmp_path, meshes, metho
 
 
 def test_d12_options_are_converted_to_their_declared_type():
-    from ggn_bench.generators.registry import create_generator
+    from ggn_bench.generators.heuristic import HeuristicGenerator
+    from ggn_bench.generators.registry import check_options, create_generator
 
+    checked = check_options("heuristic", HeuristicGenerator, {"standoff": 0, "close_steps": 10.0})
+    assert checked == {"standoff": 0.0, "close_steps": 10}
+    assert isinstance(checked["standoff"], float) and isinstance(checked["close_steps"], int)
     gen = create_generator("heuristic", standoff=0, close_steps=10.0)
-    assert gen.standoff == 0.0 and gen.close_steps == 10 and isinstance(gen.options["close_steps"], int)
+    assert gen.standoff == 0.0 and gen.close_steps == 10
 
 
 # ---- D14: the preset and the hand source are part of what a run is ---------------------------------
@@ -187,7 +191,7 @@ def test_d14_runs_made_before_these_were_recorded_keep_their_ids(tmp_path):
 
     run = tmp_path / "heuristic-s0-n10-c36e31f5"
     run.mkdir()
-    shutil.copy(Path(__file__).parent / "fixtures" / "legacy_run_meta.json", run / "meta.json")
+    shutil.copy(Path(__file__).parents[1] / "fixtures" / "legacy_run_meta.json", run / "meta.json")
     raw = json.loads((run / "meta.json").read_text())
     assert "object_preset" not in raw and "zero_effort_nm" not in raw["protocol"]
     meta = load_meta(run)
@@ -285,7 +289,7 @@ def test_a_damaged_chunk_is_set_aside_and_redone_on_resume(tmp_path, meshes):
 
 
 def test_a_second_writer_of_the_same_run_is_told_another_run_is_writing(tmp_path, meshes):
-    from ggn_bench.run import make_meta
+    from ggn_bench.bench.run import make_meta
     from ggn_bench.store import open_run
 
     cfg = RunConfig(method="random", hands=("allegro",), objects=(meshes[0],), grasps=1, out=tmp_path)

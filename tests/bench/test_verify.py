@@ -13,10 +13,10 @@ import pytest
 import trimesh
 from typer.testing import CliRunner
 
+from ggn_bench.bench.run import RunConfig, run_benchmark
+from ggn_bench.bench.verify import sample_trials, verify_run
 from ggn_bench.cli import app
-from ggn_bench.run import RunConfig, run_benchmark
 from ggn_bench.store import TRIAL_SCHEMA, read_chunks
-from ggn_bench.verify import sample_trials, verify_run
 
 
 @pytest.fixture(scope="module")
@@ -163,8 +163,8 @@ def test_statistical_check_accepts_a_changed_outcome_near_the_threshold(far_run:
 
 
 def test_verify_mode_is_checked() -> None:
+    from ggn_bench.bench.verify import choose_mode
     from ggn_bench.errors import GGNError
-    from ggn_bench.verify import choose_mode
 
     assert choose_mode("statistical", {})[0] == "statistical"
     assert choose_mode("auto", {})[0] == "statistical"  # a run that recorded no machine facts

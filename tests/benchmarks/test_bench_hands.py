@@ -1,5 +1,5 @@
 """Benchmarks: batched FK + surface points per hand (run: nox -s bench, or
-``pytest tests/bench --benchmark-enable``). In the normal test run each body runs once."""
+``pytest tests/benchmarks --benchmark-enable``). In the normal test run each body runs once."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ A small version of ``ggn-bench data bench`` (``ggn_bench/data/bench.py``), which
 table in docs/data.md: one CMapDataset and one GSO training object, 10 grasps each. The
 figures are in the ``validated_per_min`` / ``pass_rate_pct`` extra columns, printed as a table
 at the end of the run. Run with ``nox -s bench`` or
-``pytest tests/bench/test_bench_synth.py --benchmark-enable``. The issue's targets (2 workers,
+``pytest tests/benchmarks/test_bench_synth.py --benchmark-enable``. The issue's targets (2 workers,
 validated grasps per minute: Allegro >= 300, Shadow >= 200, Barrett >= 150) are measured on
 more objects by ``ggn-bench data bench``; two objects leave one worker idle at the end.
 """

@@ -9,11 +9,11 @@ import pytest
 import torch
 import trimesh
 
-from ggn_bench.data.sdf import SDFQuery, compute_sdf
+from ggn_bench.contact.penetration import part_planes, penetration_depth
+from ggn_bench.contact.refine import ContactRefiner
+from ggn_bench.contact.sdf import SDFQuery, compute_sdf
 from ggn_bench.graspgraphnet.flow import start_palms
 from ggn_bench.hands import load_hand
-from ggn_bench.refine import ContactRefiner
-from ggn_bench.sim.penetration import part_planes, penetration_depth
 
 torch.set_num_threads(1)
 

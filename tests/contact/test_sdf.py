@@ -8,7 +8,7 @@ import numpy as np
 import torch
 import trimesh
 
-from ggn_bench.data.sdf import SDFQuery, compute_sdf, load_sdf, sdf_cache_path
+from ggn_bench.contact.sdf import SDFQuery, compute_sdf, load_sdf, sdf_cache_path
 
 
 def _box_object():

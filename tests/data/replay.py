@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ggn_bench.run import RunConfig, run_benchmark
+from ggn_bench.bench.run import RunConfig, run_benchmark
 
 
 def assert_every_grasp_replays(dataset: Path, hand: str, obj: str, grasps: int, out: Path) -> None:

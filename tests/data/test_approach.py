@@ -44,8 +44,8 @@ def test_opposition_is_zero_for_opposed_normals_and_one_otherwise():
 def test_the_opposition_weight_enters_the_total_energy():
     import trimesh
 
+    from ggn_bench.contact.sdf import SDFQuery, compute_sdf
     from ggn_bench.data.energy import EnergyWeights
-    from ggn_bench.data.sdf import SDFQuery, compute_sdf
 
     hand = load_hand("allegro")
     sdf = SDFQuery(compute_sdf([trimesh.creation.icosphere(radius=0.03)], resolution=24))

@@ -7,10 +7,10 @@ import pytest
 import torch
 import trimesh
 
+from ggn_bench.contact.sdf import SDFQuery, compute_sdf
 from ggn_bench.data.energy import TERMS, ContactSlots, HandGeometry, force_closure, grasp_energy
 from ggn_bench.data.initialization import initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
-from ggn_bench.data.sdf import SDFQuery, compute_sdf
 from ggn_bench.errors import GGNError
 from ggn_bench.hands import load_hand
 

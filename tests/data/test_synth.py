@@ -13,7 +13,7 @@ from ggn_bench.cli import main as cli_main
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.optimizer import AnnealingParams
 from ggn_bench.data.runner import SynthJob, run_synthesis
-from ggn_bench.data.stats import dataset_stats
+from ggn_bench.data.summary import dataset_stats
 from ggn_bench.data.synth import SynthConfig
 from ggn_bench.errors import GGNError
 from tests.data.replay import assert_every_grasp_replays
@@ -128,7 +128,7 @@ def test_stats_cli_json(synth_set, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["hands"][0]["hand"] == HAND and doc["pairs"][0]["grasps"] == CFG.per_object
     # diversity as the report computes it, of the stored grasps
-    from ggn_bench.report import grasp_diversity
+    from ggn_bench.diversity import grasp_diversity
 
     df = GraspDataset(out).load(HAND, OBJECT)
     d = grasp_diversity(df["palm_pose"].tolist(), df["q"].tolist())

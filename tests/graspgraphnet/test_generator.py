@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from ggn_bench.errors import GGNError
+from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import create_generator
-from ggn_bench.grasp import problems
 from ggn_bench.graspgraphnet import checkpoint as ckpt
 from ggn_bench.graspgraphnet.generator import GraspGraphNetGenerator
 from ggn_bench.hands import load_hand
@@ -119,7 +119,7 @@ def test_generate_uses_its_own_thread_count_and_restores_the_callers(tiny_checkp
 def test_refine_option_takes_grasps_out_of_the_object(tiny_checkpoint, objects):
     import trimesh
 
-    from ggn_bench.sim.penetration import part_planes, penetration_depth
+    from ggn_bench.contact.penetration import part_planes, penetration_depth
 
     hand = load_hand("allegro")
     obj = objects["sphere"]
@@ -138,14 +138,16 @@ def test_refine_option_takes_grasps_out_of_the_object(tiny_checkpoint, objects):
     before, after = worst_depth(plain), worst_depth(refined)
     assert before.max() > 0.005, "the tiny model's grasps should start inside the sphere"
     assert np.median(after) < 0.003 and (after <= before + 1e-3).all()
-    assert gen.options["refine"] is True  # recorded with the run's options
+    assert gen.refine is True
 
 
 def test_option_defaults_are_read_off_the_generator():
-    """The report places a default-options run on a sweep at this value (K = 3)."""
-    from ggn_bench.generators.registry import option_default
+    """A run records these as its resolved options; the report places a default-options run on
+    a sweep at the value recorded (K = 3)."""
+    from ggn_bench.generators.registry import option_defaults
 
-    assert option_default("graspgraphnet", "steps") == GraspGraphNetGenerator().steps == 3
-    assert option_default("graspgraphnet", "refine") is False
-    assert option_default("graspgraphnet", "no_such_option") is None
-    assert option_default("no_such_method", "steps") is None
+    defaults = option_defaults("graspgraphnet")
+    assert defaults["steps"] == GraspGraphNetGenerator().steps == 3
+    assert defaults["refine"] is False and defaults["checkpoint"] is None
+    assert "standoff" in defaults and "no_such_option" not in defaults
+    assert option_defaults("no_such_method") == {}

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import trimesh
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "hands" / "build_descriptions.py"
 HAND_KEYS = ("barrett", "allegro", "shadow", "leap")
 

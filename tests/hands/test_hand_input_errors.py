@@ -14,7 +14,7 @@ from ggn_bench.hands import registry
 from ggn_bench.hands.model import HandModel
 from ggn_bench.hands.spec import FingerSpec, load_spec
 from ggn_bench.hands.urdf import read_urdf_tree
-from tests.test_hands_cli import TOY_URDF, cli, write
+from tests.hands.test_hands_cli import TOY_URDF, cli, write
 
 GOOD_URDF = TOY_URDF.format(mimic="")
 FINGERS = (

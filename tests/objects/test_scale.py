@@ -93,9 +93,9 @@ def test_scale_must_be_a_positive_number(mm_mesh):
 
 
 def test_too_large_dataset_object_does_not_suggest_scale(tmp_path):
-    from ggn_bench.objects import DataDirs
+    from ggn_bench.objects import ObjectDirs
 
     write_gso_folder(tmp_path, "Huge_Crate", trimesh.creation.box(extents=[3.0, 1.0, 1.0]))
-    message = _error("gso/Huge_Crate", data=DataDirs(gso=tmp_path))
+    message = _error("gso/Huge_Crate", data=ObjectDirs(gso=tmp_path))
     assert "largest extent is 3 m" in message and "not a hand-sized object" in message
     assert "--scale 0.0" not in message

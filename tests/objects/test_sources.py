@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ggn_bench.errors import ObjectError
-from ggn_bench.objects import DataDirs, load_object, resolve_object_set, resolve_source
+from ggn_bench.objects import ObjectDirs, load_object, resolve_object_set, resolve_source
 from ggn_bench.objects import process as P
 from ggn_bench.objects.sources import FileSource, MissingDataError, ZipSource
 
@@ -20,11 +20,11 @@ BENCH40 = resolve_object_set("bench40")
 
 def test_gso_official_folder_layout(tmp_path, small_mesh):
     write_gso_folder(tmp_path, "Tiny_Capsule", small_mesh)
-    source = resolve_source("gso/Tiny_Capsule", DataDirs(gso=tmp_path))
+    source = resolve_source("gso/Tiny_Capsule", ObjectDirs(gso=tmp_path))
     assert isinstance(source, FileSource) and source.kind == "gso"
     mesh = source.load()
     np.testing.assert_allclose(mesh.bounds, small_mesh.bounds, atol=1e-7)
-    asset = load_object("gso/Tiny_Capsule", data=DataDirs(gso=tmp_path))
+    asset = load_object("gso/Tiny_Capsule", data=ObjectDirs(gso=tmp_path))
     assert asset.name == "gso/Tiny_Capsule" and asset.source.endswith(
         "Tiny_Capsule/meshes/model.obj"
     )
@@ -39,21 +39,21 @@ def test_gso_zip_archive(tmp_path, small_mesh):
         for file in sorted(folder.rglob("*")):
             if file.is_file():
                 zf.write(file, file.relative_to(folder).as_posix())
-    source = resolve_source("gso/Tiny_Capsule", DataDirs(gso=archives))
+    source = resolve_source("gso/Tiny_Capsule", ObjectDirs(gso=archives))
     assert isinstance(source, ZipSource) and source.member == "meshes/model.obj"
-    folder_source = resolve_source("gso/Tiny_Capsule", DataDirs(gso=tmp_path / "unpacked"))
+    folder_source = resolve_source("gso/Tiny_Capsule", ObjectDirs(gso=tmp_path / "unpacked"))
     assert (
         hashlib.sha256(source.read_bytes()).digest()
         == hashlib.sha256(folder_source.read_bytes()).digest()
     )
-    zipped = load_object("gso/Tiny_Capsule", data=DataDirs(gso=archives))
-    unpacked = load_object("gso/Tiny_Capsule", data=DataDirs(gso=tmp_path / "unpacked"))
+    zipped = load_object("gso/Tiny_Capsule", data=ObjectDirs(gso=archives))
+    unpacked = load_object("gso/Tiny_Capsule", data=ObjectDirs(gso=tmp_path / "unpacked"))
     assert zipped.asset_hash == unpacked.asset_hash  # content-addressed: same bytes, same entry
     assert (
         "Tiny_Capsule.zip!meshes/model.obj"
-        in resolve_source("gso/Tiny_Capsule", DataDirs(gso=archives)).location
+        in resolve_source("gso/Tiny_Capsule", ObjectDirs(gso=archives)).location
     )
-    assert resolve_object_set("gso-train", DataDirs(gso=archives)) == ["gso/Tiny_Capsule"]
+    assert resolve_object_set("gso-train", ObjectDirs(gso=archives)) == ["gso/Tiny_Capsule"]
 
 
 def test_user_mesh_file(tmp_path, small_mesh):
@@ -74,12 +74,12 @@ def test_data_dirs_precedence(tmp_path, monkeypatch):
     config = tmp_path / "config.yaml"
     config.write_text(f"objects:\n  gso_dir: {dirs['cfg']}\n  cmap_dir: {dirs['cfg']}\n")
     monkeypatch.setenv("GGN_BENCH_CONFIG", str(config))
-    assert DataDirs.discover() == DataDirs(dirs["cfg"], dirs["cfg"])
+    assert ObjectDirs.discover() == ObjectDirs(dirs["cfg"], dirs["cfg"])
     monkeypatch.setenv("GGN_GSO_DIR", str(dirs["env"]))
-    assert DataDirs.discover().gso == dirs["env"]
-    assert DataDirs.discover(gso_dir=dirs["opt"]).gso == dirs["opt"]
+    assert ObjectDirs.discover().gso == dirs["env"]
+    assert ObjectDirs.discover(gso_dir=dirs["opt"]).gso == dirs["opt"]
     with pytest.raises(ObjectError, match="not a directory .from --cmap-dir"):
-        DataDirs.discover(cmap_dir=tmp_path / "nope")
+        ObjectDirs.discover(cmap_dir=tmp_path / "nope")
 
 
 def test_bench40_names_and_missing_data_error():
@@ -105,7 +105,7 @@ def test_bench40_names_and_missing_data_error():
 
 @pytest.mark.shared_data
 def test_cmap_loader_reads_shared(shared_objects):
-    data = DataDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
+    data = ObjectDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
     for name in [n for n in BENCH40 if n.startswith("cmap/")]:
         source = resolve_source(name, data)
         assert source.kind == "cmap" and source.location.endswith(".stl")
@@ -115,14 +115,14 @@ def test_cmap_loader_reads_shared(shared_objects):
 
 @pytest.mark.shared_data
 def test_all_of_bench40_resolves_from_shared(shared_objects):
-    data = DataDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
+    data = ObjectDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
     kinds = [resolve_source(n, data).kind for n in BENCH40]
     assert kinds.count("gso") == 30 and kinds.count("cmap") == 10
 
 
 @pytest.mark.shared_data
 def test_training_sets_are_disjoint_from_bench40(shared_objects):
-    data = DataDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
+    data = ObjectDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
     cmap_train, gso_train = (
         resolve_object_set("cmap-train", data),
         resolve_object_set("gso-train", data),
@@ -146,7 +146,7 @@ def test_training_sets_are_disjoint_from_bench40(shared_objects):
 
 @pytest.mark.shared_data
 def test_a_shared_object_builds(shared_objects):
-    data = DataDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
+    data = ObjectDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
     asset = load_object("gso/Germanium_GE132", data=data)
     assert asset.points.shape == (1024, 3) and len(asset.convex_parts) >= 1
     assert 0.005 < asset.mass < 0.2 and np.abs(asset.mesh.bounds.mean(axis=0)).max() < 1e-9
@@ -156,4 +156,4 @@ def test_gso_zip_without_model_is_a_clear_error(tmp_path):
     with zipfile.ZipFile(tmp_path / "Broken.zip", "w") as zf:
         zf.writestr("readme.txt", "nothing here")
     with pytest.raises(ObjectError, match=r"Broken\.zip: has no meshes/model\.obj"):
-        resolve_source("gso/Broken", DataDirs(gso=tmp_path))
+        resolve_source("gso/Broken", ObjectDirs(gso=tmp_path))

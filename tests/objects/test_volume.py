@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from ggn_bench.errors import ObjectError
-from ggn_bench.objects import DataDirs, load_object, resolve_object_set, resolve_source
+from ggn_bench.objects import ObjectDirs, load_object, resolve_object_set, resolve_source
 from ggn_bench.objects import process as P
 
 RECT = trimesh.Trimesh(
@@ -86,7 +86,7 @@ def test_no_proc40_object_is_rejected():
 
 @pytest.mark.shared_data
 def test_no_bench40_object_is_rejected(shared_objects):
-    data = DataDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
+    data = ObjectDirs(gso=shared_objects / "gso", cmap=shared_objects / "cmap")
     for name in resolve_object_set("bench40", data):
         mesh = P.clean(
             P.validate(resolve_source(name, data).load(), name, P.ValidateParams()), name

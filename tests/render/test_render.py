@@ -11,12 +11,12 @@ import torch
 import trimesh
 from typer.testing import CliRunner
 
+from ggn_bench.bench.run import RunConfig, run_benchmark
 from ggn_bench.cli import app
 from ggn_bench.errors import GGNError
 from ggn_bench.hands import load_hand
-from ggn_bench.render import GraspPicture, posed_hand_mesh, render_grasps
-from ggn_bench.render_cli import Outcome, figure_title, select_trials
-from ggn_bench.run import RunConfig, run_benchmark
+from ggn_bench.render.cli import Outcome, figure_title, select_trials
+from ggn_bench.render.draw import GraspPicture, posed_hand_mesh, render_grasps
 from ggn_bench.store import RunMeta, read_chunks
 
 

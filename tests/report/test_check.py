@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 import typer
 
-from ggn_bench.check import check_against_reference
 from ggn_bench.errors import GGNError
-from ggn_bench.report_cli import check_command
-from tests.test_report import FIVE, make_run, per_object
+from ggn_bench.report.check import check_against_reference
+from ggn_bench.report.cli import check_command
+from tests.report.test_report import FIVE, make_run, per_object
 
 MUG, CUBE = "proc40/mug_small", "proc40/cube"
 

@@ -15,21 +15,23 @@ import typer
 from scipy import stats as sps
 from typer.testing import CliRunner
 
+from ggn_bench.diversity import grasp_diversity
 from ggn_bench.errors import GGNError
-from ggn_bench.plots import plot_ablations, plot_per_object, plot_success, plot_sweep, write_plots
-from ggn_bench.report import (
-    RENDERERS,
-    Table,
-    base_hand,
-    build_tables,
-    grasp_diversity,
-    hand_sort_key,
-    option_sweeps,
-    render,
-    run_labels,
-    trials_frame,
+from ggn_bench.hands.names import base_hand, hand_sort_key
+from ggn_bench.report.cli import check_command, report_command
+from ggn_bench.report.formats import FORMATS, format_tables
+from ggn_bench.report.frame import trials_frame
+from ggn_bench.report.labels import run_labels
+from ggn_bench.report.plots import (
+    plot_ablations,
+    plot_per_object,
+    plot_success,
+    plot_sweep,
+    write_plots,
 )
-from ggn_bench.report_cli import check_command, report_command
+from ggn_bench.report.sweeps import option_sweeps
+from ggn_bench.report.table import Table
+from ggn_bench.report.tables import build_tables
 from ggn_bench.stats import (
     bootstrap_difference_interval,
     bootstrap_mean_rate_interval,
@@ -57,6 +59,7 @@ def make_run(
     deep: dict[Pair, int] | None = None,
     failed_success: bool = False,
     seconds: float = 0.01,
+    resolved: dict | None = None,
 ) -> Path:
     """A run under ``root`` with ``counts[(hand, obj)] = (successes, trials)``.
 
@@ -65,7 +68,8 @@ def make_run(
     successful trials penetrate 8 mm (the rest 1 mm).
     """
     meta = RunMeta(method=method, method_version=version, options=options or {}, protocol={},
-                   protocol_hash="p0", seed=seed, grasps=max(n for _, n in counts.values()))
+                   protocol_hash="p0", seed=seed, grasps=max(n for _, n in counts.values()),
+                   resolved_options=resolved or {})
     run = open_run(root, meta)
     rng = np.random.default_rng([zlib.crc32(method.encode()), seed])
     for (hand, obj), (k, n) in counts.items():
@@ -232,7 +236,7 @@ def test_no_method_table_for_one_method_or_an_ambiguous_default(tmp_path: Path) 
     assert "Differences between methods" not in tables_of(tmp_path)
 
 
-def steps_default(method: str, option: str) -> object:
+def steps_default(meta: RunMeta, option: str) -> object:
     return 3 if option == "steps" else None
 
 
@@ -265,6 +269,20 @@ def test_no_sweep_without_three_values(tmp_path: Path) -> None:
     # the default run's value is unknown: two points are an ablation, not a sweep
     assert SWEEP not in tables_of(tmp_path, option_default=lambda m, o: None)
     assert SWEEP in tables_of(tmp_path, option_default=steps_default)
+
+
+def test_sweep_places_the_default_run_at_the_value_it_recorded(tmp_path: Path) -> None:
+    """Read from the run (``RunMeta.resolved_options``), never from today's code: a default that
+    changed since does not move an old run; a run that recorded nothing is not placed."""
+    make_run(tmp_path, per_object("allegro", [5] * 5), resolved={"steps": 4, "refine": False})
+    make_run(tmp_path, per_object("allegro", [8] * 5), options={"steps": 10})
+    make_run(tmp_path, per_object("allegro", [2] * 5), options={"steps": 1})
+    assert [r[0] for r in tables_of(tmp_path)[SWEEP].rows] == ["1", "4 (default)", "10"]
+    old = tmp_path / "made-before-recording"
+    make_run(old, per_object("allegro", [5] * 5))
+    make_run(old, per_object("allegro", [8] * 5), options={"steps": 10})
+    make_run(old, per_object("allegro", [2] * 5), options={"steps": 1})
+    assert SWEEP not in tables_of(old)
 
 
 def test_sweep_counts_only_the_pairs_every_run_has(tmp_path: Path) -> None:
@@ -464,14 +482,14 @@ def tables(tmp_path: Path) -> list[Table]:
 
 
 def test_json_renderer(tables: list[Table]) -> None:
-    data = json.loads(render(tables, "json"))
+    data = json.loads(format_tables(tables, "json"))
     assert [d["title"] for d in data] == [t.title for t in tables]
     assert set(data[0]) == {"title", "columns", "rows", "notes"}
     assert data[0]["rows"][0][1] == "80.00 (40/50)"
 
 
 def test_csv_renderer_sections_read_with_pandas(tables: list[Table]) -> None:
-    sections = render(tables, "csv").rstrip("\n").split("\n\n")
+    sections = format_tables(tables, "csv").rstrip("\n").split("\n\n")
     assert len(sections) == len(tables)
     for section, table in zip(sections, tables, strict=True):
         assert section.splitlines()[0] == f"# {table.title}"
@@ -482,24 +500,24 @@ def test_csv_renderer_sections_read_with_pandas(tables: list[Table]) -> None:
 
 
 def test_latex_renderer(tables: list[Table]) -> None:
-    text = render(tables, "latex")
+    text = format_tables(tables, "latex")
     assert text.count(r"\toprule") == len(tables) == text.count(r"\bottomrule")
     assert r"allegro\_wo\_f2" in text and "allegro_wo_f2" not in text
     assert r"80.00 (40/50)" in text and r"\textless{}= 5 mm" in text
 
 
 def test_markdown_and_html_renderers(tables: list[Table]) -> None:
-    md = render(tables, "md")
+    md = format_tables(tables, "md")
     assert "### Success rate per hand\n\n| Method | allegro | Avg | ms/grasp |\n| :--- | ---: | ---: | ---: |" in md
     assert "| ggn | 80.00 (40/50) | 80.00 | 10.0 |" in md
-    page = render(tables, "html")
+    page = format_tables(tables, "html")
     assert page.count("<table>") == len(tables) and "<td>80.00 (40/50)</td>" in page
 
 
 def test_unknown_format_is_a_user_error(tables: list[Table]) -> None:
-    assert set(RENDERERS) >= {"md", "latex", "csv", "json"}
+    assert set(FORMATS) >= {"md", "latex", "csv", "json"}
     with pytest.raises(GGNError, match="xls: unknown report format"):
-        render(tables, "xls")
+        format_tables(tables, "xls")
 
 
 # --------------------------------------------------------------------------------------------

@@ -144,8 +144,8 @@ def test_a_mesh_collision_becomes_its_convex_hull(tmp_path):
 
 def test_a_hand_the_simulator_refuses_fails_its_trials_and_the_run_goes_on(tmp_path, monkeypatch):
     """A run never ends on a simulator assertion: the refused hand's trials record why."""
+    from ggn_bench.bench.run import RunConfig, run_benchmark
     from ggn_bench.hands import registry
-    from ggn_bench.run import RunConfig, run_benchmark
     from ggn_bench.store import read_chunks
 
     monkeypatch.setenv("GGN_BENCH_HANDS", str(tmp_path / "user-hands"))

@@ -11,12 +11,12 @@ import pytest
 import torch
 import trimesh
 
+from ggn_bench.contact.penetration import part_planes, penetration_depth
+from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.generators.heuristic import close_until_contact
 from ggn_bench.hands import load_hand
-from ggn_bench.sim.penetration import part_planes, penetration_depth
 from ggn_bench.sim.protocol import Protocol
 from ggn_bench.sim.sapien_eval import GraspEvaluator
-from ggn_bench.sim.squeeze import squeeze_targets
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +161,7 @@ def test_squeeze_closes_towards_object():
 
 def test_penetration_depth_matches_the_direct_half_space_test_in_chunks(monkeypatch):
     """Bounding-box culling and chunking change memory, never the depths."""
-    import ggn_bench.sim.penetration as pen
+    import ggn_bench.contact.penetration as pen
 
     parts = [trimesh.creation.box((0.1, 0.06, 0.04)),
              trimesh.creation.icosphere(subdivisions=2, radius=0.03).apply_translation((0.05, 0.0, 0.0))]

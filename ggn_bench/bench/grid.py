@@ -1,0 +1,142 @@
+"""The executor both grids share: ``ggn-bench run`` (trials per pair) and ``data synth``
+(grasps per pair).
+
+``WorkerPool(workers)`` is the current process (``workers <= 1``: same results, easier to
+debug and profile) or a spawn pool whose workers run one torch thread, ignore Ctrl-C (the
+parent handles it and keeps what is written) and die with the parent (a killed runner leaves
+no orphan simulating on). Workers may send progress events (``send_event``); the parent
+drains them into its callback. Resume is the caller's: each grid skips the pairs its store
+already has, and writes a pair atomically when it ends.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+Event = dict[str, Any]
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+_EVENTS: Any = None  # where send_event puts events: the parent's queue (worker) or callback (inline)
+
+
+def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """End this worker when the runner that started it dies (kill -9, SIGTERM, a crash).
+
+    A pool's workers are re-parented to PID 1 and would otherwise finish their job and stay
+    idle for ever. Linux delivers SIGKILL at once (``PR_SET_PDEATHSIG``); elsewhere, and as a
+    backstop, a daemon thread exits the process when the parent is gone."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:  # died before the line above took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _worker_init(parent_pid: int, events: Any) -> None:
+    import torch
+
+    global _EVENTS
+    exit_with_parent(parent_pid)
+    torch.set_num_threads(1)  # one process per core: intra-op threads only fight the simulator
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    _EVENTS = events
+
+
+def send_event(event: Event) -> None:
+    """Report progress from inside a job (a no-op where nobody listens)."""
+    if _EVENTS is None:
+        return
+    if callable(_EVENTS):
+        _EVENTS(event)
+    else:
+        _EVENTS.put(event)
+
+
+class WorkerPool:
+    """Jobs in worker processes, or in this process when ``workers <= 1``; a context manager.
+
+    Leaving the ``with`` block normally waits for the workers; leaving it by Ctrl-C
+    (``KeyboardInterrupt``) cancels what is queued and does not wait, and sets ``interrupted``
+    (the exception is swallowed: the grid reports a partial run, as everything written is kept).
+    """
+
+    def __init__(self, workers: int, emit: Callable[[Event], None] | None = None, *,
+                 one_thread_inline: bool = False) -> None:
+        self.workers = max(1, workers)
+        self.one_thread_inline = one_thread_inline  # torch at one thread in this process too, as in a worker
+        self.emit = emit or (lambda event: None)
+        self.interrupted = False
+        self._queue: Any = None
+        self._threads: int | None = None
+        self._pool: ProcessPoolExecutor | None = None
+        self._manager: Any = None
+        if self.workers > 1:
+            ctx = mp.get_context("spawn")
+            if emit is not None:
+                self._manager = ctx.Manager()
+                self._queue = self._manager.Queue()
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init,
+                                             initargs=(os.getpid(), self._queue))
+
+    def __enter__(self) -> WorkerPool:
+        if self._pool is None and self.one_thread_inline:
+            import torch
+
+            self._threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+        return self
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        """``fn(*args)`` as a future; in this process it runs now (its exception goes to the future)."""
+        if self._pool is not None:
+            return self._pool.submit(fn, *args)
+        global _EVENTS
+        fut: Future = Future()
+        before, _EVENTS = _EVENTS, self.emit
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            fut.set_exception(exc)
+        finally:
+            _EVENTS = before
+        return fut
+
+    def drain(self) -> None:
+        """Hand the workers' events to ``emit``."""
+        while self._queue is not None:
+            try:
+                self.emit(self._queue.get_nowait())
+            except (queue_mod.Empty, OSError, EOFError):
+                return
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        self.interrupted = kind is KeyboardInterrupt
+        if self._pool is not None:
+            self._pool.shutdown(wait=not self.interrupted, cancel_futures=True)
+            if not self.interrupted:
+                self.drain()
+        if self._manager is not None:
+            self._manager.shutdown()
+        if self._threads is not None:
+            import torch
+
+            torch.set_num_threads(self._threads)
+        return self.interrupted

@@ -1,0 +1,1 @@
+"""Pictures of grasps: the hand's collision geometry posed on the object, drawn with matplotlib."""
