@@ -87,12 +87,10 @@ class WorkerPool:
         self._queue: Any = None
         self._threads: int | None = None
         self._pool: ProcessPoolExecutor | None = None
-        self._manager: Any = None
         if self.workers > 1:
             ctx = mp.get_context("spawn")
-            if emit is not None:
-                self._manager = ctx.Manager()
-                self._queue = self._manager.Queue()
+            if emit is not None:  # a plain queue, inherited by the workers: no manager process to outlive us
+                self._queue = ctx.Queue()
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init,
                                              initargs=(os.getpid(), self._queue))
 
@@ -133,8 +131,8 @@ class WorkerPool:
             self._pool.shutdown(wait=not self.interrupted, cancel_futures=True)
             if not self.interrupted:
                 self.drain()
-        if self._manager is not None:
-            self._manager.shutdown()
+        if self._queue is not None:
+            self._queue.close()
         if self._threads is not None:
             import torch
 

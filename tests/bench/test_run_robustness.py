@@ -63,12 +63,18 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")  # a zombie has exited; its new parent has not reaped it
 
 
+GRIDS = {  # the two grids that share bench.grid.WorkerPool
+    "run": ["run", "--method", "heuristic", "--hand", "allegro", "--grasps", "40"],
+    "data synth": ["data", "synth", "--hands", "allegro", "--per-object", "200"],
+}
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="finds the worker processes through Linux /proc")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
-def test_d1_workers_exit_when_the_runner_is_killed(tmp_path, meshes, sig):
-    cmd = [sys.executable, "-c", "from ggn_bench.cli import main; main()", "run", "--method", "heuristic",
-           "--hand", "allegro", "--objects", ",".join(meshes), "--grasps", "40", "--workers", "2",
-           "--out", str(tmp_path)]
+@pytest.mark.parametrize("grid", list(GRIDS))
+def test_d1_workers_exit_when_the_runner_is_killed(tmp_path, meshes, sig, grid):
+    cmd = [sys.executable, "-c", "from ggn_bench.cli import main; main()", *GRIDS[grid],
+           "--objects", ",".join(meshes), "--workers", "2", "--out", str(tmp_path / "out")]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env={**os.environ, "PYTHONWARNINGS": "ignore"})
     deadline = time.time() + 240
