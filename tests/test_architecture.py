@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ggn_bench"
+BASELINES = PACKAGE.parent / "baselines"
 
 # area -> areas it must never import (an area is a top-level package or module of ggn_bench)
 FORBIDDEN: dict[str, set[str]] = {
@@ -54,7 +55,7 @@ def area_of(path: Path) -> str:
 
 
 def violations() -> list[str]:
-    found = []
+    found = baseline_violations()
     for path in sorted(PACKAGE.rglob("*.py")):
         area = area_of(path)
         for name in sorted(imports_of(path)):
@@ -73,6 +74,24 @@ def violations() -> list[str]:
     return found
 
 
+# baselines are methods like a third party's: the package never imports them, and they use the
+# interfaces (hands, objects, contact, generators, data, store), never the runner or the report
+BASELINES_MAY_NOT_USE = ("bench", "report", "render", "cli")
+
+
+def baseline_violations() -> list[str]:
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        found += [f"{path.relative_to(PACKAGE.parent)}: ggn_bench imports {name}"
+                  for name in sorted(imports_of(path)) if name.split(".")[0] == "baselines"]
+    for path in sorted(BASELINES.rglob("*.py")) if BASELINES.is_dir() else ():
+        for name in sorted(imports_of(path)):
+            parts = name.split(".")
+            if parts[0] == "ggn_bench" and len(parts) > 1 and parts[1] in BASELINES_MAY_NOT_USE:
+                found.append(f"{path.relative_to(PACKAGE.parent)}: a baseline imports {name}")
+    return found
+
+
 def test_no_forbidden_import() -> None:
     assert violations() == []
 
@@ -85,6 +104,7 @@ def test_the_checker_sees_a_lazy_forbidden_import(tmp_path: Path, monkeypatch: p
     (fake / "report" / "x.py").write_text("def f():\n    import torch\n    from ggn_bench.generators import registry\n")
     (fake / "sim" / "y.py").write_text("from ggn_bench.data.synth import recipe\n")
     monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
+    monkeypatch.setattr(sys.modules[__name__], "BASELINES", tmp_path / "baselines")
     assert violations() == [
         "ggn_bench/report/x.py: report imports ggn_bench.generators",
         "ggn_bench/report/x.py: report imports ggn_bench.generators.registry",
@@ -104,7 +124,7 @@ def test_report_command_loads_no_simulator_or_torch() -> None:
 def test_no_module_over_600_lines_and_no_function_over_80() -> None:
     """Generated hand-description scripts excepted (``hands/build_descriptions.py`` lives outside the package)."""
     long_modules, long_functions = [], []
-    for path in sorted(PACKAGE.rglob("*.py")):
+    for path in sorted([*PACKAGE.rglob("*.py"), *BASELINES.rglob("*.py")]):
         text = path.read_text()
         if text.count("\n") > 600:
             long_modules.append(f"{path.relative_to(PACKAGE.parent)}: {text.count(chr(10))} lines")

@@ -22,7 +22,7 @@ import torch
 from ggn_bench.errors import GGNError
 from ggn_bench.graspgraphnet.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from ggn_bench.graspgraphnet.config import TrainConfig
-from ggn_bench.graspgraphnet.data import TrainingSet, read_grasps
+from ggn_bench.data.training_set import TrainingSet, read_grasps
 from ggn_bench.graspgraphnet.flow import flow_matching_loss, integrate, make_pairs
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch

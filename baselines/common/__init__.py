@@ -1,0 +1,15 @@
+"""What DRO-Grasp and TRO-Grasp share (docs/baselines.md section 4): the link-attached robot
+point cloud, FPS and kNN, closed-form multilateration, (per-link) Kabsch, and a batched
+position IK with a free root. Torch, batched, deterministic; each module cites the upstream
+code it follows."""
+
+from baselines.common.ik import IKConfig, IKResult, PositionIK, solve_ik
+from baselines.common.kabsch import LinkPoses, kabsch, per_link_kabsch
+from baselines.common.multilateration import multilaterate
+from baselines.common.pointcloud import fps, knn
+from baselines.common.robot_cloud import RobotCloud
+
+__all__ = [
+    "IKConfig", "IKResult", "LinkPoses", "PositionIK", "RobotCloud", "fps", "kabsch", "knn",
+    "multilaterate", "per_link_kabsch", "solve_ik",
+]

@@ -1,0 +1,153 @@
+"""Hyper-parameters of the DRO-Grasp re-implementation: the upstream full size and a CPU budget.
+
+Upstream sources (zhenyuwei2003/DRO-Grasp @6699d73, read via docs/baselines.md section 1):
+
+* ``configs/model.yaml:2-7``: emb_dim 512, latent_dim 64, pretrain (-> robot encoder detached),
+  center_pc True, block_computing True (4 blocks, ``model/network.py:77-95``).
+* ``model/encoder.py:40-103``: static DGCNN, k 32 (``:81``), conv widths 64, 64, 128, 256, 512,
+  fused 1536 -> emb.
+* ``model/encoder.py:106-189``: CVAE point encoder, k 20 (``get_graph_feature`` default),
+  dropout 0.5, head 1024 -> 512 -> 256 -> 2*latent.
+* ``model/transformer.py:16-24``: 1 block, 4 heads, FFN 1024, dropout 0.
+* ``model/mlp.py:14-19``: kernel MLP 2*(emb+latent) -> 300 -> 100 -> 1.
+* ``configs/train.yaml``: Adam lr 1e-4, 200 epochs, loss weights KL 0.01, D 1, SE(3) 0.01,
+  depth 1, seed 42; gradient-norm clip 0.1 (``train.py:56``); batch of 8 per dataset item
+  (``configs/dataset/cmap_dataset.yaml``), 8 GPUs.
+* ``configs/pretrain.yaml``: 100 epochs, lr 1e-4, temperature 0.1, batch 32 per GPU.
+
+``DROConfig()`` is the upstream size.  ``cpu_budget()`` shrinks it for a 2-core CPU; every field it
+changes is listed, with the reason, in its ``deviations`` tuple, so a run's provenance says what
+was not upstream.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True)
+class DROConfig:
+    """Every knob of the network, the losses and the optimiser (upstream values by default)."""
+
+    name: str = "full"
+
+    # --- network (configs/model.yaml, model/*.py) ---
+    emb_dim: int = 512
+    latent_dim: int = 64
+    n_robot_points: int = 512
+    n_object_points: int = 512
+    k_encoder: int = 32  # encoder.py:81
+    encoder_conv_dims: tuple[int, ...] = (64, 64, 128, 256, 512)  # encoder.py:43-67 (512 hard-coded)
+    k_cvae: int = 20  # encoder.py:15 default, :167
+    cvae_conv_dims: tuple[int, ...] = (64, 64, 128, 256)  # encoder.py:125-143
+    cvae_head_dims: tuple[int, int] = (512, 256)  # encoder.py:149-154
+    cvae_dropout: float = 0.5  # encoder.py:151,154
+    transformer_blocks: int = 1  # transformer.py:19
+    transformer_heads: int = 4  # transformer.py:22
+    transformer_ff_dim: int = 1024  # transformer.py:21
+    kernel_hidden: tuple[int, ...] = (300, 100)  # mlp.py:18
+    center_robot_pc: bool = True  # model.yaml:7, network.py:47-48
+    # model.yaml:5 names a pretrained robot encoder, so upstream stage 2 detaches its output
+    # (network.py:54-55).  Set False to train the robot encoder end to end (upstream pretrain=null).
+    detach_robot_encoder: bool = True
+    # Robot points per kernel chunk (upstream: 4x4 blocks of N/4, network.py:77-95).  Numerically
+    # irrelevant; bounds the (chunk, M, hidden) pair tensors.
+    kernel_chunk: int = 128
+    # Recompute each kernel chunk in backward (torch.utils.checkpoint): same gradients, bounded
+    # training memory.  Not upstream (a GPU with 80 GB did not need it).
+    kernel_checkpoint: bool = False
+
+    # --- losses (configs/train.yaml) ---
+    loss_kl_weight: float = 0.01
+    loss_d_weight: float = 1.0
+    loss_se3_weight: float = 0.01
+    loss_depth_weight: float = 1.0
+
+    # --- optimisation (configs/train.yaml, train.py) ---
+    lr: float = 1e-4
+    grad_clip_norm: float = 0.1
+    batch_size: int = 8  # per dataset item; x8 GPUs upstream (effective 64)
+    max_epochs: int = 200
+    seed: int = 42
+
+    # --- stage 1 pretraining (configs/pretrain.yaml, pretrain_utils.py) ---
+    pretrain_temperature: float = 0.1
+    pretrain_lr: float = 1e-4
+    pretrain_epochs: int = 100
+    pretrain_batch_size: int = 32
+
+    deviations: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if self.emb_dim % self.transformer_heads:
+            raise ValueError(f"emb_dim {self.emb_dim} is not divisible by {self.transformer_heads} heads")
+        if self.k_encoder > self.n_robot_points or self.k_encoder > self.n_object_points:
+            raise ValueError(f"k_encoder {self.k_encoder} exceeds the point count")
+        if self.kernel_chunk < 1:
+            raise ValueError("kernel_chunk must be >= 1")
+        if len(self.cvae_head_dims) != 2:
+            raise ValueError("cvae_head_dims must have two entries (upstream linear1, linear2)")
+
+    @property
+    def kernel_in_dim(self) -> int:
+        """Width of a_i = [robot feature | z] (and of b_j); f takes two of them (mlp.py:17-18)."""
+        return self.emb_dim + self.latent_dim
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (tuples become lists)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DROConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error, not silently dropped."""
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - set(names))
+        if unknown:
+            raise ValueError(f"unknown DROConfig field(s): {unknown}")
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**kw)
+
+    def replace(self, **changes: Any) -> DROConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def full() -> DROConfig:
+    """The upstream size (emb 512, 512 + 512 points)."""
+    return DROConfig()
+
+
+def cpu_budget() -> DROConfig:
+    """A reduced size for training on a 2-core CPU; every change is a flagged deviation.
+
+    The kernel evaluates f on all N*M pairs (about 60 kMAC per pair with the split first layer), so
+    halving both clouds cuts it 4x; the encoders scale with N*k.
+    """
+    changes: dict[str, Any] = {
+        "n_robot_points": 256,
+        "n_object_points": 256,
+        "emb_dim": 256,
+        "encoder_conv_dims": (64, 64, 128, 256, 256),
+        "k_encoder": 16,
+        "k_cvae": 10,
+        "transformer_ff_dim": 512,
+        "kernel_chunk": 64,
+        "kernel_checkpoint": True,
+    }
+    reasons = (
+        "n_robot_points 512 -> 256 and n_object_points 512 -> 256: the N*M kernel is 4x cheaper "
+        "(CPU budget); multilateration and per-link Kabsch see half the points",
+        "emb_dim 512 -> 256: encoder/transformer/CVAE widths and the kernel input "
+        "(2*(256+64) = 640 instead of 1152)",
+        "encoder_conv_dims last 512 -> 256: the fifth DGCNN edge conv is narrower (fused input "
+        "64+64+128+256+256+256 = 1024 instead of 1536)",
+        "k_encoder 32 -> 16 and k_cvae 20 -> 10: halved with the point density",
+        "transformer_ff_dim 1024 -> 512: kept at 2x emb_dim as upstream",
+        "kernel_chunk 128 -> 64 and kernel_checkpoint on: memory only, numerically identical",
+    )
+    return DROConfig(name="cpu_budget", deviations=reasons, **changes)
