@@ -2,6 +2,9 @@
 
 Each command group lives next to the code it drives (``ggn_bench/<area>/cli.py`` exposes a
 ``typer.Typer`` called ``app``) and is mounted here by name, so adding a group is one line.
+Plug-in trainers (baselines, third parties) join the ``train`` group through the
+``ggn_bench.trainers`` entry-point group (name -> a typer command function), loaded only when
+that group is built.
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ COMMAND_GROUPS: dict[str, str] = {
     "data": "ggn_bench.data.cli",
     "train": "ggn_bench.graspgraphnet.cli",
 }
+
+# entry points whose functions become commands of the ``train`` group (next to graspgraphnet)
+TRAINER_ENTRY_POINT_GROUP = "ggn_bench.trainers"
 
 # top-level command name -> "module:function"
 COMMANDS: dict[str, str] = {
@@ -55,13 +61,44 @@ def build_app(only: str | None = None) -> typer.Typer:
     )
     for name, module in COMMAND_GROUPS.items():
         if only in (None, name):
-            app.add_typer(importlib.import_module(module).app, name=name)
+            group = importlib.import_module(module).app
+            if name == "train":
+                mount_trainers(group)
+            app.add_typer(group, name=name)
     for name, target in COMMANDS.items():
         if only in (None, name):
             module, _, function = target.partition(":")
             app.command(name)(getattr(importlib.import_module(module), function))
     app.command("version")(version_cmd)
     return app
+
+
+def mount_trainers(group: typer.Typer) -> None:
+    """Add every ``ggn_bench.trainers`` entry point to ``group`` as a command of its name (once;
+    a name the group already has is kept). A plug-in that fails to import becomes a command that
+    says so when run, rather than breaking the whole command line."""
+    from importlib.metadata import entry_points
+
+    have = {c.name for c in group.registered_commands}
+    for ep in sorted(entry_points(group=TRAINER_ENTRY_POINT_GROUP), key=lambda e: e.name):
+        if ep.name in have:
+            continue
+        try:
+            command = ep.load()
+        except (ImportError, AttributeError) as exc:
+            command = _broken_trainer(ep.name, ep.value, exc)
+        group.command(ep.name)(command)
+        have.add(ep.name)
+
+
+def _broken_trainer(name: str, target: str, exc: Exception):
+    message = f"trainer '{name}': cannot import {target} ({exc})"
+
+    def broken() -> None:
+        raise GGNError(message)
+
+    broken.__doc__ = f"(unavailable: cannot import {target})"
+    return broken
 
 
 def __getattr__(name: str) -> typer.Typer:

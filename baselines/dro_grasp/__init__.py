@@ -2,18 +2,34 @@
 
 ``DROGraspNet`` predicts the robot-object distance matrix D(R, O) from a robot cloud in a random
 initial pose, the object cloud and a CVAE latent; ``losses`` holds the stage-2 objective
-(KL + L1 on D + per-link SE(3) + penetration depth) and the stage-1 contrastive pretraining.
+(KL + L1 on D + per-link SE(3) + penetration depth) and the stage-1 contrastive pretraining;
+``data`` / ``train`` / ``checkpoint`` train it (``ggn-bench train dro_grasp``, from ``cli``) and
+``generator`` is the ``dro_grasp`` method (D -> multilateration -> per-link Kabsch -> IK).
 Sizes live in ``DROConfig`` (upstream) and ``cpu_budget()`` (reduced, deviations flagged).
 See docs/baselines.md section 1 for the method and the upstream sources cited throughout.
+
+The names below load on first use, so that importing ``baselines.dro_grasp.cli`` (mounted in
+the ``ggn-bench train`` group) does not import torch.
 """
 
-from baselines.dro_grasp.config import DROConfig, cpu_budget, full
-from baselines.dro_grasp.losses import infonce_loss, pretrain_loss, training_losses
-from baselines.dro_grasp.network import DROGraspNet, build_model, count_parameters
-from baselines.dro_grasp.upstream import load_upstream_encoder_state_dict, load_upstream_state_dict
+from __future__ import annotations
 
-__all__ = [
-    "DROConfig", "DROGraspNet", "build_model", "count_parameters", "cpu_budget", "full",
-    "infonce_loss", "load_upstream_encoder_state_dict", "load_upstream_state_dict",
-    "pretrain_loss", "training_losses",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "DROConfig": "config", "cpu_budget": "config", "full": "config",
+    "infonce_loss": "losses", "pretrain_loss": "losses", "training_losses": "losses",
+    "DROGraspNet": "network", "build_model": "network", "count_parameters": "network",
+    "load_upstream_encoder_state_dict": "upstream", "load_upstream_state_dict": "upstream",
+    "DROGraspGenerator": "generator", "DROTrainer": "train", "DROTrainConfig": "cli",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)

@@ -119,3 +119,15 @@ class TrainingSet:
     def summary(self) -> dict:
         return {"hash": self.hash, "grasps": self.num_grasps, "objects": len(self.objects),
                 "pairs": {h: {"objects": len(p), "grasps": int(sum(len(x.q) for x in p))} for h, p in self.pairs.items()}}
+
+
+def split_objects(data: TrainingSet, n_val: int, seed: int) -> tuple[dict[str, list], dict[str, list]]:
+    """Per hand, the pairs of training objects and of ``n_val`` held-out objects (the same
+    objects for every hand, drawn by ``seed``), so validation sees shapes training never did."""
+    names = sorted(data.objects)
+    if n_val < 0 or (n_val and n_val >= len(names)):
+        raise GGNError(f"--val-objects {n_val}: the data has {len(names)} objects; hold out fewer")
+    held = set(np.random.default_rng(seed).choice(names, size=n_val, replace=False).tolist()) if n_val else set()
+    train = {h: [p for p in pairs if p.object not in held] for h, pairs in data.pairs.items()}
+    val = {h: [p for p in pairs if p.object in held] for h, pairs in data.pairs.items()}
+    return train, {h: v for h, v in val.items() if v}

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ggn_bench.data.training_set import TrainingSet, read_grasps, split_objects
 from ggn_bench.errors import GGNError
 from ggn_bench.graspgraphnet.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from ggn_bench.graspgraphnet.config import TrainConfig
-from ggn_bench.data.training_set import TrainingSet, read_grasps
 from ggn_bench.graspgraphnet.flow import flow_matching_loss, integrate, make_pairs
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch
@@ -283,18 +283,6 @@ class Trainer:
             export_checkpoint(self.checkpoint_path, self.out / "best.pt")
         (self.out / "log_summary.json").write_text(json.dumps(summary, indent=2))
         plot_log(log_path, self.out / "loss.png")
-
-
-def split_objects(data: TrainingSet, n_val: int, seed: int) -> tuple[dict[str, list], dict[str, list]]:
-    """Per hand, the pairs of training objects and of ``n_val`` held-out objects (the same
-    objects for every hand, drawn by ``seed``), so validation sees shapes training never did."""
-    names = sorted(data.objects)
-    if n_val < 0 or (n_val and n_val >= len(names)):
-        raise GGNError(f"--val-objects {n_val}: the data has {len(names)} objects; hold out fewer")
-    held = set(np.random.default_rng(seed).choice(names, size=n_val, replace=False).tolist()) if n_val else set()
-    train = {h: [p for p in pairs if p.object not in held] for h, pairs in data.pairs.items()}
-    val = {h: [p for p in pairs if p.object in held] for h, pairs in data.pairs.items()}
-    return train, {h: v for h, v in val.items() if v}
 
 
 def _numpy_state() -> list:

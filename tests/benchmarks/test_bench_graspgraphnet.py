@@ -15,9 +15,9 @@ import pytest
 import torch
 import trimesh
 
+from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.graspgraphnet import checkpoint as ckpt
 from ggn_bench.graspgraphnet.config import TrainConfig
-from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.graspgraphnet.generator import GraspGraphNetGenerator
 from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.graspgraphnet.train import Trainer

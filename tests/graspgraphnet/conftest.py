@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 import torch
 
+from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
-from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.graspgraphnet.flow import start_palms
 from ggn_bench.hands import load_hand
 

@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from ggn_bench.data.format import GRASP_SCHEMA, GraspDataset
+from ggn_bench.data.training_set import data_hash, read_grasps
 from ggn_bench.errors import GGNError
 from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
-from ggn_bench.data.training_set import data_hash, read_grasps
 from ggn_bench.graspgraphnet.train import Trainer
 
 from .conftest import tiny_config
