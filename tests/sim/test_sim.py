@@ -177,9 +177,11 @@ def test_penetration_depth_matches_the_direct_half_space_test_in_chunks(monkeypa
     assert (direct > 0).sum() > 200  # the test points do reach inside both parts
 
 
-def test_giving_up_on_a_lost_object_changes_no_success():
+def test_giving_up_on_a_lost_object_changes_no_success(monkeypatch):
     """``give_up_beyond_m`` (synthesis only) ends failing trials early; a held grasp is simulated
-    in full, so its result is the same to the bit."""
+    in full, so its result is the same to the bit. Steps are counted, not timed."""
+    from ggn_bench.sim.sapien_eval import new_scene
+
     name, shape, radius, gap, roll = CLEAR_GRASPS[0]
     mesh = trimesh.creation.cylinder(radius=radius, height=0.12, sections=32)
     obj = SimpleNamespace(name=shape, mesh=mesh, convex_parts=[mesh])
@@ -190,14 +192,30 @@ def test_giving_up_on_a_lost_object_changes_no_success():
     qs = np.stack([q_held, hand.open_q])
     roots = hand.root_pose_from_palm(torch.as_tensor(palms)).numpy()
     ev = GraspEvaluator(hand, obj)
-    full, early = ev.run(qs, roots), ev.run(qs, roots, give_up_beyond_m=0.10)
-    assert full[0].success and early[0].success
-    assert early[0].final_displacement_m == full[0].final_displacement_m
-    assert not full[1].success and not early[1].success
-    assert full[1].contact_links == 0 and full[1].final_displacement_m > 0.10
-    assert early[1].sim_seconds < full[1].sim_seconds / 3  # nothing held it: no pushes simulated
+    p = ev.protocol
+    squeeze_steps, all_steps = p.squeeze_steps * p.substeps, (p.squeeze_steps + 6 * p.push_steps) * p.substeps
+
+    scene_type = type(new_scene(p))
+    step, counted = scene_type.step, []
+
+    def counting_step(self):
+        counted[-1] += 1
+        return step(self)
+
+    monkeypatch.setattr(scene_type, "step", counting_step)
+
+    def trial(i: int, give_up: float | None):
+        counted.append(0)
+        return ev.run(qs[i:i + 1], roots[i:i + 1], give_up_beyond_m=give_up)[0], counted[-1]
+
+    (full_held, n_full_held), (early_held, n_early_held) = trial(0, None), trial(0, 0.10)
+    assert full_held.success and early_held.success and n_full_held == n_early_held == all_steps
+    assert early_held.final_displacement_m == full_held.final_displacement_m
+    (full_lost, n_full_lost), (early_lost, n_early_lost) = trial(1, None), trial(1, 0.10)
+    assert not full_lost.success and not early_lost.success and n_full_lost == all_steps
+    assert full_lost.contact_links == 0 and full_lost.final_displacement_m > 0.10
+    assert n_early_lost == squeeze_steps  # nothing held it after the squeeze: no push simulated
     # the squeeze itself moves the held object by more than 0.1 mm: that trial ends in the squeeze
-    squeezed = ev.run(qs[:1], roots[:1], give_up_beyond_m=1e-4)[0]
-    assert 1e-4 < full[0].squeeze_displacement_m
-    assert not squeezed.success and squeezed.final_displacement_m > 1e-4
-    assert squeezed.sim_seconds < full[0].sim_seconds / 3
+    squeezed, n_squeezed = trial(0, 1e-4)
+    assert 1e-4 < full_held.squeeze_displacement_m
+    assert not squeezed.success and squeezed.final_displacement_m > 1e-4 and n_squeezed < squeeze_steps
