@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 import threading
@@ -58,3 +59,12 @@ TMP_SUFFIX = ".tmp"
 def stale_temporaries(folder: Path) -> list[Path]:
     """Temporary files :func:`atomic_write` left under ``folder`` when killed mid-write."""
     return sorted(p for p in Path(folder).rglob(f".*{TMP_SUFFIX}") if p.is_file())
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB blocks (checkpoints identify themselves by it)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -15,7 +15,6 @@ the file.
 
 from __future__ import annotations
 
-import hashlib
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +27,7 @@ from baselines.dro_grasp.data import CLOUD_SEED, POINTS_PER_LINK
 from baselines.dro_grasp.network import DROGraspNet
 from baselines.dro_grasp.upstream import load_upstream_state_dict
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write
+from ggn_bench.fileio import atomic_write, file_sha256
 
 CHECKPOINT_FORMAT = "dro-grasp-checkpoint"
 FORMAT_VERSION = 1
@@ -50,14 +49,6 @@ class DROCheckpointInfo:
     @property
     def short_hash(self) -> str:
         return self.sha256[:12]
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def save_checkpoint(path: Path, model: DROGraspNet, *, budget: str, hands: dict[str, str], data_hash: str,

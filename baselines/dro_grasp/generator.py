@@ -46,7 +46,7 @@ from baselines.dro_grasp.checkpoint import load_model
 from baselines.dro_grasp.data import object_surface
 from baselines.dro_grasp.initial import inference_start
 from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject
+from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
 from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands.model import HandModel
@@ -124,15 +124,8 @@ class DROGraspGenerator(GeneratorBase):
 
     # ---- generation (timed) -----------------------------------------------------------------------------
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        previous = torch.get_num_threads()
-        if self.threads > 0 and self.threads != previous:
-            torch.set_num_threads(self.threads)
-        try:
-            with torch.no_grad():
-                return self._generate(hand, obj, n, seed)
-        finally:
-            if torch.get_num_threads() != previous:
-                torch.set_num_threads(previous)
+        with torch_threads(self.threads), torch.no_grad():
+            return self._generate(hand, obj, n, seed)
 
     def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         hc = self._hand(hand)

@@ -6,6 +6,8 @@ Generators know hands and objects but never the simulator. ``prepare`` may cache
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -43,3 +45,19 @@ class GeneratorBase:
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         return None
+
+
+@contextlib.contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run a generation at ``n`` torch threads (0: leave as is) and restore the caller's count,
+    so that a method's ms/grasp is measured at the thread count it declares."""
+    import torch
+
+    previous = torch.get_num_threads()
+    if n > 0 and n != previous:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != previous:
+            torch.set_num_threads(previous)

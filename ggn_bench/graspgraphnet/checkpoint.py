@@ -9,7 +9,6 @@ a :class:`~ggn_bench.errors.GGNError` that names the file and what differs.
 
 from __future__ import annotations
 
-import hashlib
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 import torch
 
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write
+from ggn_bench.fileio import atomic_write, file_sha256
 from ggn_bench.graspgraphnet.config import ModelConfig
 from ggn_bench.graspgraphnet.model import GraspGraphNet
 
@@ -41,14 +40,6 @@ class CheckpointInfo:
     @property
     def short_hash(self) -> str:
         return self.sha256[:12]
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def save_checkpoint(path: Path, model: GraspGraphNet, *, hands: dict[str, str], data_hash: str, step: int,

@@ -26,7 +26,7 @@ import torch
 from ggn_bench.contact.refine import ContactRefiner
 from ggn_bench.contact.sdf import SDFQuery, compute_sdf, load_sdf
 from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject
+from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
 from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.graspgraphnet.checkpoint import check_hand, load_checkpoint
@@ -127,15 +127,8 @@ class GraspGraphNetGenerator(GeneratorBase):
 
     # ---- generation (timed) -------------------------------------------------------------------------------
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        previous = torch.get_num_threads()
-        if self.threads > 0 and self.threads != previous:
-            torch.set_num_threads(self.threads)
-        try:
-            with torch.no_grad():
-                return self._generate(hand, obj, n, seed)
-        finally:
-            if torch.get_num_threads() != previous:
-                torch.set_num_threads(previous)
+        with torch_threads(self.threads), torch.no_grad():
+            return self._generate(hand, obj, n, seed)
 
     def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         hg, hctx = self._graph(hand)

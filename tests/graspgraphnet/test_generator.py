@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from ggn_bench.errors import GGNError
+from ggn_bench.fileio import file_sha256
 from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import create_generator
 from ggn_bench.graspgraphnet import checkpoint as ckpt
@@ -26,7 +27,7 @@ def test_grasps_are_valid_and_near_the_object(tiny_checkpoint, objects, name):
     assert problems(batch, hand, 16) == [None] * 16
     dist = np.linalg.norm(batch.palm_pose[:, None, :3] - obj.points[None], axis=-1).min(axis=1)
     assert (dist < 0.15).all(), dist.max()
-    assert gen.version.endswith(ckpt.file_sha256(tiny_checkpoint)[:12])
+    assert gen.version.endswith(file_sha256(tiny_checkpoint)[:12])
     again = gen.generate(hand, obj, 16, seed=0)
     assert np.array_equal(again.palm_pose, batch.palm_pose)
 
