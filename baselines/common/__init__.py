@@ -1,15 +1,18 @@
 """What DRO-Grasp and TRO-Grasp share (docs/baselines.md section 4): the link-attached robot
 point cloud, FPS and kNN, closed-form multilateration, (per-link) Kabsch, and a batched
-position IK with a free root. Torch, batched, deterministic; each module cites the upstream
+position IK with a free root; for TRO-Grasp also basis point sets (``bps``) and a
+Levenberg-Marquardt position IK (``lm_ik``). Torch, batched, deterministic; each module cites the upstream
 code it follows."""
 
+from baselines.common.bps import bps_basis, bps_dists
 from baselines.common.ik import IKConfig, IKResult, PositionIK, solve_ik
 from baselines.common.kabsch import LinkPoses, kabsch, per_link_kabsch
+from baselines.common.lm_ik import LMConfig, LMPositionIK
 from baselines.common.multilateration import multilaterate
 from baselines.common.pointcloud import fps, knn
 from baselines.common.robot_cloud import RobotCloud
 
 __all__ = [
-    "IKConfig", "IKResult", "LinkPoses", "PositionIK", "RobotCloud", "fps", "kabsch", "knn",
-    "multilaterate", "per_link_kabsch", "solve_ik",
+    "IKConfig", "IKResult", "LMConfig", "LMPositionIK", "LinkPoses", "PositionIK", "RobotCloud", "bps_basis",
+    "bps_dists", "fps", "kabsch", "knn", "multilaterate", "per_link_kabsch", "solve_ik",
 ]

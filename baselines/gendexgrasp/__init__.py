@@ -1,0 +1,35 @@
+"""GenDexGrasp (arXiv 2210.00722): a hand-agnostic contact-map CVAE and a particle search, re-implemented.
+
+``network`` is the CMap-CVAE (PointNet, latent 128), ``losses`` its objective and KL schedule,
+``contact_map`` the aligned-distance contact map with chunked (bounded-memory) pair searches,
+``data`` / ``train`` / ``checkpoint`` train it on contact maps of the project's training grasps
+(``ggn-bench train gendexgrasp``, from ``cli``), ``upstream`` loads upstream's released state
+dict, ``search`` fits hand poses to a map (Adam on 32 particles) and ``generator`` is the
+``gendexgrasp`` method.  See docs/baselines.md (GenDexGrasp) for the method, the sources cited
+throughout and every deviation.
+
+The names below load on first use, so that importing ``baselines.gendexgrasp.cli`` (mounted in
+the ``ggn-bench train`` group) does not import torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "GenDexConfig": "config", "cpu_budget": "config", "upstream": "config",
+    "PointNetCVAE": "network", "build_model": "network", "cvae_loss": "losses", "kld_weight": "losses",
+    "HandPoints": "contact_map", "contact_values": "contact_map", "particle_search": "search",
+    "load_upstream_state_dict": "upstream", "GenDexGraspGenerator": "generator", "GenDexTrainer": "train",
+    "GenDexTrainConfig": "cli",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)

@@ -1,0 +1,141 @@
+"""Hyper-parameters of the GenDexGrasp re-implementation (upstream values; deviations recorded).
+
+Upstream sources (tengyu-liu/GenDexGrasp @29fe7ef, read via shared/docs/baselines.md section 3):
+
+* ``utils_model/PointNetCVAE.py:9-114,135-136``: encoder 4 -> 64 -> 128 -> 512, decoder pointwise
+  3 -> 64 -> 64, global 64 -> 128 -> 512, per point 704 -> 512 -> 64 -> 64 -> 1, latent 128.
+* ``train_cvae.py:246-256`` and ``README.md:124``: batch 128, 36 epochs, Adam 1e-4 betas (0.9, 0.999),
+  lw_recon 1000, lw_kld 0.05 multiplied by ann_temp 1.5 every 2 epochs, seed 42; the attention
+  criterion (``train_cvae_criterion.py:46-93``) with alpha 3; the best epoch by held-out recon.
+* ``utils_data/CMapDataset.py:19-21,61-69``: 2048 object points, N(0, 0.001^2) jitter.
+* ``inf_cvae.py:35-42``: "sharp_lift" (0.5 gap, 0.4 threshold).
+* ``run_grasp_gen.py:21-29`` / ``utils_model/CMapAdam.py``: 32 particles, lr 5e-3, 100 iterations,
+  init_rand_scale 0.5, energy align_dist with gamma 2 (``:183``), 100 x penetration.
+* ``utils_model/HandModel.py:100-121``: 128 surface samples per link mesh (64 for the Shadow
+  hand), 1024 volume samples for the Barrett palm.
+
+``GenDexConfig()`` is upstream; every value that is not (or is UNKNOWN upstream) is listed, with
+its reason, in ``deviations``, which every checkpoint stores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+# Choices the project had to make where upstream is silent or cannot apply; always recorded.
+BASE_DEVIATIONS: tuple[str, ...] = (
+    "training contact maps use gamma 2 (the gamma of GenDexGrasp's own energy, CMapAdam.py:183): "
+    "upstream's dataset builder is not released (UNKNOWN gamma; DRO-Grasp's recomputation uses 1)",
+    "training contact maps are computed from the project's training grasps with the hand points of the "
+    "particle search (a fixed seed), on a fixed 2048-point surface sample of each object mesh (seed 0); "
+    "upstream's CMapDataset is built from its own (Isaac-filtered) grasps",
+    "hand points are sampled on the project's collision meshes (visual where a link has none), not "
+    "upstream's visual meshes; the hand descriptions are the project's (hands/*/spec.yaml)",
+    "palm normal of the particle initialisation = +z of the spec's palm frame in the root-link frame "
+    "(the same axes as upstream's table for barrett +z, shadowhand -y, allegro +x; LEAP and the "
+    "finger-removal hands, UNKNOWN upstream, get theirs from the spec); distance factor 1.2 for the "
+    "Allegro family (upstream allegro), 1.0 otherwise (upstream barrett / shadowhand; LEAP: a choice)",
+    "held-out objects via ggn_bench.data.training_set.split_objects (upstream: a fixed JSON split)",
+    "all draws come from seeded torch.Generator / numpy Generators (upstream: the global RNGs, seed 42)",
+    "the returned joints are clamped into the limits (the benchmark refuses others; upstream's Isaac Gym "
+    "test clamps a target at the joint limits); the search itself is unclamped unless clamp_joints",
+    "the Barrett palm's volume samples are drawn in its (watertight) collision hull with trimesh's "
+    "volume_mesh, seeded; surface samples use trimesh.sample.sample_surface, seeded",
+)
+
+
+@dataclass(frozen=True)
+class GenDexConfig:
+    """Every knob of the CVAE, its training, the contact map and the particle search."""
+
+    name: str = "upstream"
+
+    # --- CMap-CVAE (PointNetCVAE.py) ---
+    latent_dim: int = 128
+    encoder_dims: tuple[int, ...] = (4, 64, 128, 512)
+    pointwise_dims: tuple[int, ...] = (3, 64, 64)
+    global_dims: tuple[int, ...] = (64, 128, 512)
+    decoder_dims: tuple[int, ...] = (64 + 512 + 128, 512, 64, 64, 1)
+
+    # --- contact map (docs 3.1) ---
+    n_object_points: int = 2048  # inference: fresh surface samples per contact map
+    train_points: int = 2048  # training: the fixed cloud per object (CMapDataset.py:19)
+    cmap_gamma: float = 2.0  # training maps (UNKNOWN upstream; see BASE_DEVIATIONS)
+    cmap_sigmoid_scale: float = 10.0  # c = 1 - 2 (sigmoid(10 sqrt(d)) - 0.5)
+
+    # --- training (train_cvae.py, train_cvae_criterion.py, CMapDataset.py) ---
+    batch_size: int = 128
+    epochs: int = 36
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.9, 0.999)
+    lw_recon: float = 1000.0
+    lw_kld: float = 0.05
+    ann_temp: float = 1.5
+    ann_per_epochs: int = 2
+    attn_alpha: float = 3.0
+    jitter_std: float = 0.001
+    seed: int = 42
+
+    # --- inference (inf_cvae.py, run_grasp_gen.py, CMapAdam.py) ---
+    sharp_gap: float = 0.5
+    sharp_threshold: float = 0.4
+    particles: int = 32
+    iterations: int = 100
+    search_lr: float = 5e-3
+    init_rand_scale: float = 0.5
+    energy_gamma: float = 2.0
+    penetration_weight: float = 100.0
+    points_per_link: int = 128
+    points_per_link_shadow: int = 64
+    barrett_palm_volume_samples: int = 1024
+
+    deviations: tuple[str, ...] = field(default=BASE_DEVIATIONS)
+
+    def __post_init__(self) -> None:
+        if self.encoder_dims[0] != 4 or self.pointwise_dims[0] != 3 or self.decoder_dims[-1] != 1:
+            raise ValueError("the CVAE reads xyz + c (4) in the encoder, xyz (3) in the decoder and outputs 1")
+        if self.global_dims[0] != self.pointwise_dims[-1]:
+            raise ValueError("global_dims must start at the pointwise feature width")
+        if self.decoder_dims[0] != self.pointwise_dims[-1] + self.global_dims[-1] + self.latent_dim:
+            raise ValueError("decoder_dims[0] must be pointwise + global + latent widths")
+        if min(self.batch_size, self.epochs, self.particles, self.n_object_points, self.train_points) < 1 or self.iterations < 0:
+            raise ValueError("batch_size, epochs, particles and the point counts must be >= 1, iterations >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (tuples become lists)."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+                for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GenDexConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error, not silently dropped."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown GenDexConfig field(s): {unknown}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+    def replace(self, **changes: Any) -> GenDexConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def upstream() -> GenDexConfig:
+    """Upstream's sizes and recipe (plus the recorded project choices)."""
+    return GenDexConfig()
+
+
+def cpu_budget() -> GenDexConfig:
+    """Upstream's network, loss, batch and KL schedule, on 512 training points for 12 epochs.
+
+    Measured on the 2-core development machine (one thread, load 4-6 from other jobs): an upstream
+    step (batch 128, 2048 points) took 30-53 s (4 steps), so one epoch over the ~26k training maps
+    (~205 steps) is about 2 hours and 36 epochs about 3 days.  At 512 points a step took 7-13 s
+    (median of 6: 8.8 s): 12 epochs are about 6 hours.  The network is point-wise with a max-pool,
+    so it runs on the 2048 fresh inference points unchanged."""
+    reasons = ("train_points 2048 -> 512: the training cloud of each object is a fixed 512-point surface "
+               "sample (CPU budget: a step is ~4x cheaper); inference still samples 2048 points",
+               "epochs 36 -> 12 (CPU budget, about 6 hours on one core); the KL schedule (x1.5 every 2 "
+               "epochs) is unchanged, so the KL weight ends at 0.05 * 1.5^5 = 0.38 instead of 0.05 * 1.5^17 = 49")
+    return GenDexConfig(name="cpu_budget", train_points=512, epochs=12, deviations=BASE_DEVIATIONS + reasons)
