@@ -69,8 +69,23 @@ def build_app(only: str | None = None) -> typer.Typer:
         if only in (None, name):
             module, _, function = target.partition(":")
             app.command(name)(getattr(importlib.import_module(module), function))
+            if name == "report":
+                mount_page(importlib.import_module(module))
     app.command("version")(version_cmd)
     return app
+
+
+def mount_page(report_cli) -> None:
+    """``report --format html`` writes the whole page of ``ggn_bench.page`` (renderings, 3-D
+    viewers). The page sits downstream of report and render, so the report cannot import it;
+    it is registered here and imported only when a page is asked for (md/csv load no torch)."""
+
+    def write_page(df, metas, request) -> str:
+        from ggn_bench.page.build import write_page as write
+
+        return write(df, metas, request)
+
+    report_cli.PAGE_WRITERS["html"] = write_page
 
 
 def mount_trainers(group: typer.Typer) -> None:

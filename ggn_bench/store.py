@@ -33,6 +33,10 @@ from ggn_bench.fileio import atomic_write, stale_temporaries
 
 SCHEMA_VERSION = 1
 DEFAULT_PRESET = "fast"  # the object processing preset of ``run`` when none is given
+# the simulators of ``run --sim-backend`` (sim/sapien_eval.py, sim/maniskill_eval.py); a run or
+# row made before the backend was recorded was simulated by SAPIEN and reads back as it
+SIM_BACKENDS = ("sapien", "maniskill")
+DEFAULT_SIM_BACKEND = "sapien"
 
 # One row per trial. Columns a report may rely on.
 TRIAL_SCHEMA = pa.schema(
@@ -56,6 +60,7 @@ TRIAL_SCHEMA = pa.schema(
         ("contact_links", pa.int64()),  # hand links touching the object after the squeeze
         ("sim_seconds", pa.float64()),
         ("failure", pa.string()),  # null when the trial ran; else why it could not (generator error, NaN, ...)
+        ("sim_backend", pa.string()),  # SIM_BACKENDS; chunks written before it existed read as "sapien"
     ]
 )
 
@@ -87,6 +92,9 @@ class RunMeta:
     # every option's value as the method ran it: --opt values over the factory's defaults
     # (provenance, not hashed; empty for runs made before it was recorded)
     resolved_options: dict[str, Any] = field(default_factory=dict)
+    # the simulator (SIM_BACKENDS): part of the identity when not the default, so a run made
+    # before it was recorded keeps its id and reads as "sapien"
+    sim_backend: str = DEFAULT_SIM_BACKEND
 
     def identity(self) -> dict[str, Any]:
         ident = {
@@ -98,6 +106,8 @@ class RunMeta:
             ident["object_preset"] = self.object_preset
         if self.object_scale is not None:
             ident["object_scale"] = self.object_scale
+        if self.sim_backend != DEFAULT_SIM_BACKEND:
+            ident["sim_backend"] = self.sim_backend
         if self.hand_source_digest is not None:
             ident["hand_source"] = self.hand_source_digest
         return ident
@@ -255,7 +265,9 @@ def read_chunks(run_dir: Path) -> pd.DataFrame:
             raise GGNError(f"{f}: unreadable results chunk ({exc}); delete it and rerun to redo it") from None
     if not frames:
         return TRIAL_SCHEMA.empty_table().to_pandas()
-    return pd.concat(frames, ignore_index=True)
+    df = pd.concat(frames, ignore_index=True)
+    df["sim_backend"] = df["sim_backend"].fillna(DEFAULT_SIM_BACKEND)  # chunks from before it was recorded
+    return df
 
 
 def find_runs(paths: list[Path]) -> list[Path]:

@@ -32,6 +32,10 @@ FORBIDDEN: dict[str, set[str]] = {
                "bench", "render"},
     "render": {"sim", "generators.registry", "data", "graspgraphnet", "bench"},
 }
+# the HTML page (report --format html) is downstream of report and render: only the CLI root imports it
+for _upstream in FORBIDDEN.values():
+    _upstream.add("page")
+FORBIDDEN["page"] = {"sim", "generators.registry", "data", "graspgraphnet", "bench"}
 # what data may use of bench: its public executor and provenance, never the run grid itself
 DATA_MAY_USE_OF_BENCH = {"bench.grid", "bench.provenance"}
 THIRD_PARTY_FORBIDDEN = {"report": {"torch", "sapien", "trimesh", "coacd", "yourdfpy"}}
@@ -116,7 +120,8 @@ def test_the_checker_sees_a_lazy_forbidden_import(tmp_path: Path, monkeypatch: p
 
 def test_report_command_loads_no_simulator_or_torch() -> None:
     code = ("import sys; from ggn_bench.cli import build_app; build_app('report'); build_app('check'); "
-            "print(sorted(m for m in ('torch', 'sapien', 'trimesh', 'coacd') if m in sys.modules))")
+            "print(sorted(m for m in ('torch', 'sapien', 'trimesh', 'coacd', 'plotly', 'ggn_bench.page') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-import yaml
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import (
@@ -20,7 +19,7 @@ from rich.progress import (
 )
 
 from ggn_bench.bench.run import RunConfig, run_benchmark
-from ggn_bench.errors import GGNError
+from ggn_bench.generators.registry import parse_options
 from ggn_bench.sim.protocol import Protocol
 
 console = Console(stderr=True, highlight=False)
@@ -56,17 +55,6 @@ def _minutes(seconds: float) -> str:
     return f"{int(seconds // 3600)}h{int(seconds % 3600 // 60):02d}m" if seconds >= 3600 else f"{seconds / 60:.1f}m"
 
 
-def parse_options(items: list[str]) -> dict:
-    """``key=value`` pairs; values parsed as YAML scalars (1 -> int, 0.5 -> float, true -> bool)."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise GGNError(f"--opt expects key=value, got '{item}'")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
-
-
 def run_command(
     method: Annotated[str, typer.Option("--method", "-m", help="Generator name (see `ggn-bench methods`).")],
     hand: Annotated[str, typer.Option("--hand", help="Hand name, comma list, 'base', 'ablations' or 'all'.")] = "base",
@@ -81,6 +69,9 @@ def run_command(
     scale: Annotated[float | None, typer.Option("--scale", help="Scale mesh-file objects by this (0.001: the file is in millimetres).")] = None,
     time_limit: Annotated[float, typer.Option("--time-limit", help="Seconds allowed per prepare() and generate() call (> 0).")] = 600.0,
     max_penetration: Annotated[float | None, typer.Option("--max-penetration-mm", help="Also require penetration <= this for success.")] = None,
+    executor: Annotated[str, typer.Option("--executor", help="Where the simulation jobs run: 'process' (worker processes here) or 'ray' (Ray tasks; pip install -e '.[ray]').")] = "process",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
+    sim_backend: Annotated[str, typer.Option("--sim-backend", help="Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' (ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md).")] = "sapien",
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.generators.registry import create_generator
@@ -92,6 +83,7 @@ def run_command(
         grasps=grasps, seed=seed, workers=workers, out=out, options=parse_options(opt or []),
         protocol=Protocol(max_penetration_mm=max_penetration), hand_source=hand_source,
         object_preset=preset, object_scale=scale, time_limit_s=time_limit,
+        executor=executor, ray_address=ray_address, sim_backend=sim_backend,
     )
     cfg.validate()  # before the progress bar opens, so that an error is one clean line
     generator = create_generator(cfg.method, **cfg.options)

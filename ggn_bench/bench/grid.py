@@ -7,6 +7,9 @@ parent handles it and keeps what is written) and die with the parent (a killed r
 no orphan simulating on). Workers may send progress events (``send_event``); the parent
 drains them into its callback. Resume is the caller's: each grid skips the pairs its store
 already has, and writes a pair atomically when it ends.
+
+``make_executor(name, ...)`` picks the executor by name: ``process`` (this pool) or ``ray``
+(``bench.ray_executor``: the same interface on Ray tasks, here or on a cluster).
 """
 
 from __future__ import annotations
@@ -22,7 +25,9 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Any
+from typing import Any, Protocol
+
+from ggn_bench.errors import GGNError
 
 Event = dict[str, Any]
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -138,3 +143,44 @@ class WorkerPool:
 
             torch.set_num_threads(self._threads)
         return self.interrupted
+
+
+# ---- choosing the executor -------------------------------------------------------------------------
+EXECUTORS = ("process", "ray")
+
+
+class Executor(Protocol):
+    """What both grids use of an executor: ``WorkerPool`` and ``ray_executor.RayExecutor``."""
+
+    workers: int
+    interrupted: bool
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future: ...
+    def drain(self) -> None: ...
+    def __enter__(self) -> Executor: ...
+    def __exit__(self, kind, exc, tb) -> bool: ...
+
+
+def check_executor(name: str, address: str | None = None) -> None:
+    """Refuse an unknown executor, an address without Ray, or Ray not installed, before anything runs."""
+    if name not in EXECUTORS:
+        raise GGNError(f"--executor '{name}': unknown; choose one of {', '.join(EXECUTORS)}")
+    if address is not None and name != "ray":
+        raise GGNError("--ray-address applies to --executor ray only")
+    if name == "ray":
+        from ggn_bench.bench.ray_executor import check_reachable, import_ray
+
+        import_ray()
+        if address is not None:
+            check_reachable(address)
+
+
+def make_executor(name: str, workers: int, emit: Callable[[Event], None] | None = None, *,
+                  one_thread_inline: bool = False, address: str | None = None) -> Executor:
+    """The executor called ``name``; the grids call only this, so they never know which it is."""
+    check_executor(name, address)
+    if name == "ray":
+        from ggn_bench.bench.ray_executor import RayExecutor
+
+        return RayExecutor(workers, emit, address=address)
+    return WorkerPool(workers, emit, one_thread_inline=one_thread_inline)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib.util
 import math
 import signal
 import threading
@@ -26,13 +27,22 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ggn_bench.bench.grid import WorkerPool
+from ggn_bench.bench.grid import Executor, check_executor, make_executor
 from ggn_bench.bench.provenance import git_commit, machine_facts, package_versions, pair_seed
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch, problems
 from ggn_bench.generators.registry import create_generator, option_defaults
 from ggn_bench.sim.protocol import Protocol
-from ggn_bench.store import DEFAULT_PRESET, TRIAL_SCHEMA, Run, RunMeta, hand_source_digest, open_run
+from ggn_bench.store import (
+    DEFAULT_PRESET,
+    DEFAULT_SIM_BACKEND,
+    SIM_BACKENDS,
+    TRIAL_SCHEMA,
+    Run,
+    RunMeta,
+    hand_source_digest,
+    open_run,
+)
 
 
 @dataclass(frozen=True)
@@ -52,11 +62,20 @@ class RunConfig:
     object_preset: str = DEFAULT_PRESET
     object_scale: float | None = None  # for mesh-file objects in other units (0.001: millimetres)
     time_limit_s: float = 600.0  # per prepare() and per generate() call
+    executor: str = "process"  # or "ray" (bench.ray_executor); not part of the run: the rows are the same
+    ray_address: str | None = None  # a Ray cluster (--executor ray); None: a local Ray instance
+    sim_backend: str = DEFAULT_SIM_BACKEND  # SIM_BACKENDS: the simulator of every trial (recorded)
 
     def validate(self) -> None:
         """Refuse a configuration that would run but mean something else than asked."""
         from ggn_bench.objects.process import PRESETS
 
+        check_executor(self.executor, self.ray_address)
+        if self.sim_backend not in SIM_BACKENDS:
+            raise GGNError(f"--sim-backend '{self.sim_backend}': choose one of {', '.join(SIM_BACKENDS)}")
+        if self.sim_backend == "maniskill" and importlib.util.find_spec("mani_skill") is None:
+            raise GGNError("--sim-backend maniskill needs ManiSkill3, which is not installed: "
+                           "pip install -e \".[gpu]\" (docs/maniskill.md)")
         if self.grasps < 1:
             raise GGNError(f"--grasps must be at least 1, got {self.grasps}")
         if not (self.time_limit_s > 0 and not math.isnan(self.time_limit_s)):
@@ -98,6 +117,7 @@ def make_meta(cfg: RunConfig, method_version: str) -> RunMeta:
         hand_source=str(cfg.hand_source) if cfg.hand_source is not None else None,
         hand_source_digest=hand_source_digest(cfg.hand_source) if cfg.hand_source is not None else None,
         resolved_options=dict(sorted({**option_defaults(cfg.method), **cfg.options}.items())),
+        sim_backend=cfg.sim_backend,
     )
 
 
@@ -180,22 +200,33 @@ def _object_args(cfg: RunConfig, obj_name: str) -> dict[str, Any]:
     return object_args(cfg.object_preset, cfg.object_scale, obj_name)
 
 
+def make_evaluator(sim_backend: str, hand, obj, protocol: Protocol):
+    """The evaluator of ``--sim-backend``: SAPIEN's CPU one, or ManiSkill3's (CPU backend here,
+    one environment per process; ``sim/maniskill_eval.py``)."""
+    if sim_backend == "maniskill":  # importing it without ManiSkill3 raises a GGNError naming the extra
+        from ggn_bench.sim.maniskill_eval import ManiSkillEvaluator
+
+        return ManiSkillEvaluator(hand, obj, protocol)
+    from ggn_bench.sim.sapien_eval import GraspEvaluator
+
+    return GraspEvaluator(hand, obj, protocol)
+
+
 def simulate_job(hand_name: str, hand_source: str | None, obj_name: str, load_args: dict, protocol: dict,
-                 q: np.ndarray, root_T: np.ndarray) -> list[dict]:
+                 q: np.ndarray, root_T: np.ndarray, sim_backend: str = DEFAULT_SIM_BACKEND) -> list[dict]:
     """Run trials in this process (a worker or the main one); returns TrialResult dicts."""
     import dataclasses
 
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object
-    from ggn_bench.sim.sapien_eval import GraspEvaluator
 
     key = (hand_name, hand_source, obj_name, tuple(sorted(load_args.items())),
-           tuple(sorted((k, str(v)) for k, v in protocol.items())))
+           tuple(sorted((k, str(v)) for k, v in protocol.items())), sim_backend)
     ev = _WORKER_CACHE.get(key)
     if ev is None:
         hand = load_hand(hand_name, Path(hand_source) if hand_source else None)
         obj = load_object(obj_name, **load_args)
-        ev = GraspEvaluator(hand, obj, Protocol.from_dict(protocol))
+        ev = make_evaluator(sim_backend, hand, obj, Protocol.from_dict(protocol))
         _WORKER_CACHE.clear()  # one (hand, object) at a time keeps worker memory flat
         _WORKER_CACHE[key] = ev
     return [dataclasses.asdict(r) for r in ev.run(q, root_T)]
@@ -229,11 +260,12 @@ def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: fl
             "contact_links": int(s["contact_links"]) if s else -1,
             "sim_seconds": s["sim_seconds"] if s else nan,
             "failure": reasons[i] if reasons[i] is not None else (s.get("failure") if s else None),
+            "sim_backend": cfg.sim_backend,
         })
     return pd.DataFrame.from_records(records, columns=TRIAL_SCHEMA.names)
 
 
-def _submit_trials(executor: WorkerPool, cfg: RunConfig, hand, obj_name: str, batch: GraspBatch | None,
+def _submit_trials(executor: Executor, cfg: RunConfig, hand, obj_name: str, batch: GraspBatch | None,
                    ok: list[int]) -> list[tuple[list[int], Any]]:
     """The trials of the grasps ``ok`` as one job per worker: [(grasp indices, future)]."""
     if not ok or batch is None:
@@ -245,7 +277,8 @@ def _submit_trials(executor: WorkerPool, cfg: RunConfig, hand, obj_name: str, ba
         idx = ok[k:k + per]
         futures.append((idx, executor.submit(
             simulate_job, hand.name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
-            _object_args(cfg, obj_name), cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx])))
+            _object_args(cfg, obj_name), cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx],
+            cfg.sim_backend)))
     return futures
 
 
@@ -313,7 +346,7 @@ def _run_grid(cfg: RunConfig, generator, run: Run, emit) -> RunSummary:
         emit({"event": "chunk", "hand": hand.name, "object": obj.name, "trials": len(rows),
               "successes": int(rows["success"].sum())})
 
-    with WorkerPool(cfg.workers) as executor:
+    with make_executor(cfg.executor, cfg.workers, address=cfg.ray_address) as executor:
         for hand_name, obj_name in todo:
             hand = load_hand(hand_name, cfg.hand_source)
             obj = load_object(obj_name, **_object_args(cfg, obj_name))

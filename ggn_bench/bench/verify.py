@@ -223,12 +223,13 @@ def jittered_roots(root_T: np.ndarray, copies: int, jitter_m: float, seed: int) 
 def verify_run(run_dir: Path, *, pairs: int = 5, per_pair: int = 4, seed: int = 0,
                hand_source: Path | None = None, preset: str | None = None, mode: str = "auto",
                margin_m: float = MARGIN_M, jitter: int = JITTER_COPIES, alpha: float = 0.01) -> VerifyReport:
-    """Re-simulate :func:`sample_trials` of the run at ``run_dir`` with the run's protocol.
+    """Re-simulate :func:`sample_trials` of the run at ``run_dir`` with the run's protocol and
+    simulator backend.
 
     The object preset, scale and hand source are the run's own (from meta.json) unless given."""
+    from ggn_bench.bench.run import make_evaluator
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object, object_args
-    from ggn_bench.sim.sapien_eval import GraspEvaluator
 
     meta = load_meta(run_dir)
     protocol = Protocol.from_dict(meta.protocol)
@@ -253,7 +254,7 @@ def verify_run(run_dir: Path, *, pairs: int = 5, per_pair: int = 4, seed: int = 
             continue
         batch = GraspBatch(hand_name, np.stack(rows["palm_pose"].map(np.asarray)), np.stack(rows["q"].map(np.asarray)))
         root_T = batch.root_poses(hand)
-        evaluator = GraspEvaluator(hand, obj, protocol)
+        evaluator = make_evaluator(meta.sim_backend, hand, obj, protocol)  # the simulator that made the run
         results = evaluator.run(batch.q, root_T)
         jittered: list[list[float]] = [[] for _ in results]
         if chosen == "statistical":

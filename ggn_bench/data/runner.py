@@ -21,7 +21,7 @@ from typing import Any
 
 import pandas as pd
 
-from ggn_bench.bench.grid import WorkerPool, send_event
+from ggn_bench.bench.grid import check_executor, make_executor, send_event
 from ggn_bench.bench.provenance import git_commit, package_versions
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.synth import PairReport, SynthConfig, synthesize_pair
@@ -40,6 +40,8 @@ class SynthJob:
     workers: int = 1
     hand_source: Path | None = None
     object_preset: str = "fast"
+    executor: str = "process"  # or "ray" (bench.ray_executor); the files are the same either way
+    ray_address: str | None = None  # a Ray cluster (--executor ray); None: a local Ray instance
 
 
 @dataclass
@@ -112,6 +114,7 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
     """Synthesize every pair of ``job`` not yet in ``job.out``; returns what was done."""
     if job.config.per_object < 1:
         raise GGNError(f"--per-object must be at least 1, got {job.config.per_object}")
+    check_executor(job.executor, job.ray_address)
     ds = GraspDataset(job.out)
     info = _manifest_info(job, ds)
     # object-major: a run stopped early has every hand on the objects it reached
@@ -134,7 +137,7 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
     src = str(job.hand_source) if job.hand_source else None
     queued = iter(todo)
     pending: list[tuple[str, str, Future]] = []
-    with WorkerPool(job.workers, emit, one_thread_inline=True) as pool:
+    with make_executor(job.executor, job.workers, emit, one_thread_inline=True, address=job.ray_address) as pool:
         while True:
             # keep every worker busy, but queue no more: a kill loses only pairs in flight
             while len(pending) < pool.workers and (nxt := next(queued, None)) is not None:

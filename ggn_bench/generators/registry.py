@@ -45,6 +45,19 @@ def available_methods() -> dict[str, str]:
     return methods
 
 
+def parse_options(items: list[str], flag: str = "--opt") -> dict[str, Any]:
+    """``key=value`` method options; values parsed as YAML scalars (1 -> int, 0.5 -> float, true -> bool)."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise GGNError(f"{flag} expects key=value, got '{item}'")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
 def create_generator(name: str, **options: Any) -> Generator:
     """A generator by registered name, or by ``package.module:Class`` for quick experiments."""
     methods = available_methods()

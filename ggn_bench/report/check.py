@@ -25,7 +25,7 @@ import pandas as pd
 
 from ggn_bench.errors import GGNError
 from ggn_bench.hands.names import hand_sort_key
-from ggn_bench.report.frame import refuse_duplicate_trials, success_flags
+from ggn_bench.report.frame import refuse_duplicate_trials, refuse_mixed_backends, success_flags
 from ggn_bench.report.labels import method_label
 from ggn_bench.report.table import format_rate
 from ggn_bench.stats import drop_test, holm_adjust
@@ -92,15 +92,24 @@ class _Side:
 
 
 def check_against_reference(
-    current_dirs: Sequence[Path], reference_dirs: Sequence[Path], alpha: float = 0.01
+    current_dirs: Sequence[Path], reference_dirs: Sequence[Path], alpha: float = 0.01,
+    mix_backends: bool = False,
 ) -> CheckResult:
-    """Compare success rates of the runs under ``current_dirs`` with those under ``reference_dirs``."""
+    """Compare success rates of the runs under ``current_dirs`` with those under ``reference_dirs``.
+
+    Runs of different simulator backends are refused unless ``mix_backends`` (then a note)."""
     if not 0.0 < alpha < 1.0:
         raise GGNError(f"alpha={alpha}: must be between 0 and 1")
     cur = _load_side(current_dirs)
     ref = _load_side(reference_dirs)
     comparisons: list[Comparison] = []
     missing, extra, notes = [], [], []
+    both = {f"{side} {s.label}": s.meta for side, d in (("current", cur), ("reference", ref)) for s in d.values()}
+    if not mix_backends:
+        refuse_mixed_backends(both, "check")
+    elif len({m.sim_backend for m in both.values()}) > 1:
+        notes.append("runs of different simulator backends compared (--mix-backends): "
+                     + ", ".join(f"{k}: {m.sim_backend}" for k, m in sorted(both.items())))
     for key in sorted(ref.keys() - cur.keys()):
         missing.append(f"{ref[key].label}: the whole method (reference has {len(ref[key].counts)} hand-object pairs)")
     for key in sorted(cur.keys() - ref.keys()):

@@ -59,6 +59,17 @@ def refuse_duplicate_trials(df: pd.DataFrame) -> None:
         raise GGNError(f"{rid}: the same trials appear twice (was one run given twice?)")
 
 
+def refuse_mixed_backends(metas: Mapping[str, RunMeta], where: str) -> None:
+    """Refuse runs of more than one simulator backend (``RunMeta.sim_backend``): outcomes near
+    the threshold differ between simulators (docs/maniskill.md), so they are compared only when
+    asked (``--mix-backends``)."""
+    backends = sorted({m.sim_backend for m in metas.values()})
+    if len(backends) > 1:
+        runs = "; ".join(f"{b}: {', '.join(sorted(r for r, m in metas.items() if m.sim_backend == b))}" for b in backends)
+        raise GGNError(f"{where}: runs of different simulator backends ({runs}); outcomes near the success "
+                       f"threshold differ between simulators: pass --mix-backends to compare them anyway")
+
+
 def with_penetration_limit(tr: pd.DataFrame) -> pd.DataFrame:
     """Success redefined as success AND penetration <= limit (unknown penetration fails)."""
     out = tr.copy()

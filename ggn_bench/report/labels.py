@@ -35,6 +35,7 @@ _DISTINGUISHERS: tuple[tuple[Callable[[RunMeta], str], bool], ...] = (
     (lambda m: f"seed {m.seed}", False),
     (lambda m: f"{m.grasps} grasps", False),
     (lambda m: f"protocol {m.protocol_hash}", False),
+    (lambda m: f"{m.sim_backend} backend", False),  # only shown with --mix-backends
 )
 
 

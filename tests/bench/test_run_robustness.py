@@ -234,7 +234,7 @@ def test_d15_output_that_cannot_be_written_is_one_line(capsys, meshes):
 def test_d15_report_plots_into_an_unwritable_folder_is_one_line(capsys, tmp_path, meshes):
     run_benchmark(RunConfig(method="random", hands=("allegro",), objects=(meshes[0],), grasps=1, out=tmp_path))
     code, err = cli(capsys, "report", str(tmp_path), "--plots", "/proc/nope")
-    assert code == 2 and "/proc/nope" in one_line_error(err)
+    assert code == 2 and "/proc/nope" in one_line_error(err, after_progress=True)  # after "report of 1 run: ..."
 
 
 def test_d15_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(capsys, tmp_path, meshes, monkeypatch):
