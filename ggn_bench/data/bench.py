@@ -17,6 +17,7 @@ from pathlib import Path
 from ggn_bench.contact.sdf import load_sdf
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.runner import SynthJob, run_synthesis
+from ggn_bench.data.synth import SynthConfig
 from ggn_bench.data.synth import recipe as recipe_config
 from ggn_bench.diversity import grasp_diversity
 from ggn_bench.objects import load_object
@@ -31,9 +32,11 @@ def prepare(objects: list[str]) -> None:
         load_sdf(load_object(name))
 
 
-def bench(recipe: str, hand: str, objects: list[str], per_object: int, workers: int, out: Path) -> dict:
-    """One (recipe, hand): synthesize ``per_object`` grasps on each object into ``out``; one row."""
-    cfg = dataclasses.replace(recipe_config(recipe), per_object=per_object)
+def bench(recipe: str, hand: str, objects: list[str], per_object: int, workers: int, out: Path,
+          config: SynthConfig | None = None) -> dict:
+    """One (recipe, hand): synthesize ``per_object`` grasps on each object into ``out``; one row.
+    ``config`` (default: the recipe's) lets a caller set a recipe's options, e.g. its start generator."""
+    cfg = dataclasses.replace(config or recipe_config(recipe), per_object=per_object)
     job = SynthJob(hands=(hand,), objects=tuple(objects), out=out / recipe / hand, config=cfg, workers=workers)
     t0 = time.perf_counter()
     summary = run_synthesis(job)

@@ -21,6 +21,45 @@ console = Console(stderr=True, highlight=False)
 LOG_EVERY_S = 60.0  # plain progress lines when stderr is a file (nohup, CI logs)
 
 
+def with_start_options(cfg, items: list[str] | None):
+    """``cfg`` with ``--start-opt`` items added to its start generator's options."""
+    if not items:
+        return cfg
+    from ggn_bench.generators.registry import parse_options
+
+    if cfg.start_method is None:
+        raise typer.BadParameter("--start-opt applies only to a recipe that starts from a generator ('learned')")
+    return dataclasses.replace(cfg, start_options={**cfg.start_options, **parse_options(items, "--start-opt")})
+
+
+def _log_line(state: dict, elapsed: float) -> None:
+    """A plain progress line (stderr not a terminal), at most one per ``LOG_EVERY_S`` and always the last."""
+    now = time.monotonic()
+    if now - state["logged"] < LOG_EVERY_S and state["pairs"] < state["todo"]:
+        return
+    state["logged"] = now
+    left = elapsed / state["pairs"] * (state["todo"] - state["pairs"])
+    console.print(f"progress: {state['pairs']}/{state['todo']} pairs, {state['kept']} grasps kept "
+                  f"({state['kept'] / max(elapsed, 1e-9) * 60:.0f}/min), elapsed {elapsed / 60:.1f}m, "
+                  f"remaining {left / 60:.1f}m")
+
+
+def synth_config(recipe: str, start_opt: list[str] | None, steps: int | None, **changes):
+    """The named recipe's SynthConfig with the command line's changes."""
+    from ggn_bench.data.synth import recipe as recipe_config
+
+    cfg = with_start_options(dataclasses.replace(recipe_config(recipe), **changes), start_opt)
+    if steps is not None:
+        cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
+    return cfg
+
+
+SYNTH_COLUMNS = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("validated"),
+                 TextColumn("{task.fields[cand_rate]:.0f} cand/min"),
+                 TextColumn("{task.fields[valid_rate]:.0f} valid/min"), TextColumn("pass {task.fields[pass_rate]}"),
+                 TimeElapsedColumn())
+
+
 @app.command("synth")
 def synth_command(
     hands: Annotated[str, typer.Option("--hands", help="Hand name, comma list, 'base' or 'all'.")],
@@ -29,43 +68,31 @@ def synth_command(
     per_object: Annotated[int, typer.Option("--per-object", "-n", help="Validated grasps wanted per (hand, object).")] = 100,
     workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (one pair each, one torch thread).")] = 1,
     seed: Annotated[int, typer.Option("--seed")] = 0,
-    recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser) or 'dexgraspnet' (150 steps).")] = "fast",
+    recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser), 'learned' (fast, started from a generator's grasps) or 'dexgraspnet' (150 steps).")] = "fast",
+    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value, e.g. checkpoint=PATH (repeatable).")] = None,
     batch: Annotated[int, typer.Option("--batch", help="Candidates optimised per round.")] = 128,
     steps: Annotated[int | None, typer.Option("--steps", help="Annealing steps per round.")] = None,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds per pair before giving up on the count.")] = 8,
     contact_rule: Annotated[str, typer.Option("--contact-rule", help="Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger).")] = "any",
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
+    executor: Annotated[str, typer.Option("--executor", help="Where the pairs run: 'process' (worker processes here) or 'ray' (Ray tasks; pip install -e '.[ray]').")] = "process",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
 ) -> None:
     """Synthesize validated grasps: make candidates (a recipe), simulate, keep successes."""
     from ggn_bench.data.runner import SynthJob, run_synthesis
-    from ggn_bench.data.synth import recipe as recipe_config
     from ggn_bench.hands import hand_names
     from ggn_bench.objects import resolve_object_set
 
-    cfg = dataclasses.replace(recipe_config(recipe), per_object=per_object, batch=batch, max_rounds=max_rounds,
-                              contact_rule=contact_rule)
-    if steps is not None:
-        cfg = dataclasses.replace(cfg, annealing=dataclasses.replace(cfg.annealing, steps=steps))
+    cfg = synth_config(recipe, start_opt, steps, per_object=per_object, batch=batch, max_rounds=max_rounds,
+                       contact_rule=contact_rule)
     job = SynthJob(hands=tuple(hand_names(hands)), objects=tuple(resolve_object_set(objects)), out=out,
-                   config=cfg, seed=seed, workers=workers, hand_source=hand_source, object_preset=preset)
-    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("validated"),
-               TextColumn("{task.fields[cand_rate]:.0f} cand/min"), TextColumn("{task.fields[valid_rate]:.0f} valid/min"),
-               TextColumn("pass {task.fields[pass_rate]}"), TimeElapsedColumn())
+                   config=cfg, seed=seed, workers=workers, hand_source=hand_source, object_preset=preset,
+                   executor=executor, ray_address=ray_address)
     state = {"cand": 0, "sim": 0, "valid": 0, "pairs": 0, "todo": 0, "kept": 0, "logged": float("-inf")}
     plain = not console.is_terminal  # nohup or CI log: a live bar never redraws there, so print lines
 
-    def log_line(elapsed: float) -> None:
-        now = time.monotonic()
-        if now - state["logged"] < LOG_EVERY_S and state["pairs"] < state["todo"]:
-            return
-        state["logged"] = now
-        left = elapsed / state["pairs"] * (state["todo"] - state["pairs"])
-        console.print(f"progress: {state['pairs']}/{state['todo']} pairs, {state['kept']} grasps kept "
-                      f"({state['kept'] / max(elapsed, 1e-9) * 60:.0f}/min), elapsed {elapsed / 60:.1f}m, "
-                      f"remaining {left / 60:.1f}m")
-
-    with Progress(*columns, console=console, transient=False) as bar:
+    with Progress(*SYNTH_COLUMNS, console=console, transient=False) as bar:
         task = bar.add_task("synth", total=None, cand_rate=0.0, valid_rate=0.0, pass_rate="-")
 
         def on_event(ev: dict) -> None:
@@ -87,7 +114,7 @@ def synth_command(
                 state["pairs"] += 1
                 state["kept"] += ev["kept"]
                 if plain:
-                    log_line(bar.tasks[0].elapsed or 1e-9)
+                    _log_line(state, bar.tasks[0].elapsed or 1e-9)
             else:
                 return
             minutes = max(bar.tasks[0].elapsed or 0.0, 1e-9) / 60
@@ -106,7 +133,8 @@ def synth_command(
 
 @app.command("bench")
 def bench_command(
-    recipes: Annotated[str, typer.Option("--recipes", help="Comma list of recipes (fast, approach, dexgraspnet).")] = "fast",
+    recipes: Annotated[str, typer.Option("--recipes", help="Comma list of recipes (fast, approach, learned, dexgraspnet).")] = "fast",
+    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value (repeatable).")] = None,
     hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = ",".join(TRAINING_HANDS),
     objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
     per_object: Annotated[int, typer.Option("--per-object", "-n")] = 30,
@@ -122,8 +150,10 @@ def bench_command(
     from ggn_bench.objects import resolve_object_set
 
     names = recipes.split(",")
-    for r in names:
-        recipe_config(r)  # an unknown name fails here, before any object is processed
+    configs = {r: recipe_config(r) for r in names}  # an unknown name fails here, before any object is processed
+    if start_opt and all(c.start_method is None for c in configs.values()):
+        raise typer.BadParameter("--start-opt applies only to a recipe that starts from a generator ('learned')")
+    configs = {r: with_start_options(c, start_opt) if c.start_method else c for r, c in configs.items()}
     object_names = resolve_object_set(objects)
     console.print(f"processing {len(object_names)} objects (not timed)")
     prepare(object_names)
@@ -132,7 +162,7 @@ def bench_command(
         root = out or Path(tmp)
         for recipe in names:
             for hand in hands.split(","):
-                rows.append(bench(recipe, hand, object_names, per_object, workers, root))
+                rows.append(bench(recipe, hand, object_names, per_object, workers, root, configs[recipe]))
                 console.print(f"{recipe} / {hand}: {rows[-1]['validated_per_min']:.0f} validated/min")
     print(table(rows))
     if as_json:

@@ -23,7 +23,11 @@ Recipes (``RECIPES``):
   finger closed onto the object, candidates without the thumb and a second finger touching
   dropped, trials of lost objects given up early;
 * ``fast`` (the default): ``approach`` plus 30 annealing steps with one contact per finger and
-  the thumb-finger opposition term (``energy.py``), which lifts Allegro's and Shadow's pass rates.
+  the thumb-finger opposition term (``energy.py``), which lifts Allegro's and Shadow's pass rates;
+* ``learned``: ``fast``, but the initial states are a registered generator's grasps
+  (``start_method``, default ``graspgraphnet`` with its contact refinement; ``start_options``
+  pass a checkpoint): a model trained on earlier data proposes, the optimiser and the
+  simulator still decide.  Step 1 is then that generator's ``generate``.
 
 On the training objects ``fast`` keeps 5-30 times more grasps per minute than ``dexgraspnet``
 (docs/data.md): the simulator, not the optimiser, sets the pace.
@@ -36,6 +40,7 @@ not depend on the worker count, the order of pairs, or what else ran.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from collections.abc import Callable
@@ -63,7 +68,7 @@ from ggn_bench.data.format import GRASP_SCHEMA
 from ggn_bench.data.initialization import InitParams, initial_states
 from ggn_bench.data.optimizer import AnnealingParams, anneal
 from ggn_bench.errors import GGNError
-from ggn_bench.geometry import matrix_to_pose
+from ggn_bench.geometry import matrix_to_pose, pose_to_matrix
 from ggn_bench.hands.model import HandModel
 from ggn_bench.sim.protocol import Protocol
 
@@ -94,6 +99,9 @@ class SynthConfig:
     hopeless_rounds: int | None = None  # a pair with no grasp after this many rounds stops (its hand cannot hold it)
     sdf_resolution: int = DEFAULT_RESOLUTION
     protocol: Protocol = field(default_factory=Protocol)
+    # initial states from a registered generator's grasps instead of the hull (None: the hull)
+    start_method: str | None = None
+    start_options: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -126,8 +134,14 @@ def fast_recipe() -> SynthConfig:
                                weights=EnergyWeights(pen=1000.0, opp=1.0))
 
 
+def learned_recipe() -> SynthConfig:
+    """``fast`` started from GraspGraphNet's refined grasps (its shipped checkpoint unless
+    ``start_options`` names one) instead of the hull (docs/data.md)."""
+    return dataclasses.replace(fast_recipe(), start_method="graspgraphnet", start_options={"refine": True})
+
+
 RECIPES: dict[str, Callable[[], SynthConfig]] = {"fast": fast_recipe, "approach": approach_recipe,
-                                                 "dexgraspnet": SynthConfig}
+                                                 "learned": learned_recipe, "dexgraspnet": SynthConfig}
 
 
 def recipe(name: str) -> SynthConfig:
@@ -200,9 +214,28 @@ class PairSynthesizer:
     def energy_fn(self, pose: torch.Tensor, contacts: torch.Tensor):
         return grasp_energy(self.hand, self.geo, self.sdf, pose, contacts, self.cfg.weights)
 
+    def start_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """(n, 9 + J) initial states: around the hull, or the start generator's grasps (a
+        non-finite proposal is replaced by a hull state, so a round always has ``n``)."""
+        hull = initial_states(self.hand, self.hull, n, rng, self.cfg.init)
+        if self.cfg.start_method is None:
+            return hull
+        gen = start_generator(self.cfg.start_method, tuple(sorted(self.cfg.start_options.items())))
+        gen.prepare(self.hand, self.obj)
+        batch = gen.generate(self.hand, self.obj, n, seed=int(rng.integers(2**31)))
+        T = pose_to_matrix(torch.as_tensor(np.asarray(batch.palm_pose, dtype=np.float64))).numpy()
+        q = np.clip(np.asarray(batch.q, dtype=np.float64), self.hand.lower, self.hand.upper)
+        x = np.concatenate([T[:, :3, 3], T[:, :3, 0], T[:, :3, 1], q], axis=1)
+        if x.shape != hull.shape:
+            raise GGNError(f"start method {self.cfg.start_method!r} returned {x.shape[0]} grasps of "
+                           f"{x.shape[1] - 9} joints for {self.hand.name}, wanted {n} of {self.hand.dof}")
+        bad = ~np.isfinite(x).all(axis=1)
+        x[bad] = hull[bad]
+        return x
+
     def optimise(self, n: int, rng: np.random.Generator, gen: torch.Generator):
         """Optimised states (n, 9 + J), their contacts and energies."""
-        x0 = torch.as_tensor(initial_states(self.hand, self.hull, n, rng, self.cfg.init), dtype=torch.float32)
+        x0 = torch.as_tensor(self.start_states(n, rng), dtype=torch.float32)
         c0 = self.slots.draw(n, gen)
         return anneal(self.energy_fn, x0, c0, self.slots, self.geo.lower, self.geo.upper,
                       self.cfg.annealing, gen)
@@ -281,6 +314,14 @@ class PairSynthesizer:
                       "simulated": len(idx), "validated": len(new)})
         report.kept = len(kept)
         return pd.DataFrame.from_records(kept, columns=GRASP_SCHEMA.names), report
+
+
+@functools.lru_cache(maxsize=2)
+def start_generator(method: str, options: tuple[tuple[str, Any], ...]):
+    """The start generator, built once per process (a checkpoint loads once for all pairs)."""
+    from ggn_bench.generators.registry import create_generator
+
+    return create_generator(method, **dict(options))
 
 
 def synthesize_pair(hand: HandModel, obj, cfg: SynthConfig, seed: int,

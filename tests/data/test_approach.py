@@ -104,7 +104,7 @@ def test_approach_grasps_vary(approach_set):
 def test_unknown_recipe_is_a_clear_error(tmp_path, capsys):
     from ggn_bench.cli import main as cli_main
 
-    assert set(RECIPES) == {"fast", "approach", "dexgraspnet"}
+    assert set(RECIPES) == {"fast", "approach", "learned", "dexgraspnet"}
     with pytest.raises(SystemExit) as exc:
         cli_main(["data", "synth", "--hands", HAND, "--objects", OBJECT, "--out", str(tmp_path / "x"),
                   "--recipe", "magic"])
