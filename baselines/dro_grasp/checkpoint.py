@@ -29,6 +29,8 @@ from baselines.dro_grasp.upstream import load_upstream_state_dict
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import atomic_write, file_sha256
 
+# the shipped checkpoint (CPU budget, trained on the project's data; docs/baselines.md says how)
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "dro_grasp_cpu.pt"
 CHECKPOINT_FORMAT = "dro-grasp-checkpoint"
 FORMAT_VERSION = 1
 

@@ -123,31 +123,39 @@ def full() -> DROConfig:
 
 
 def cpu_budget() -> DROConfig:
-    """A reduced size for training on a 2-core CPU; every change is a flagged deviation.
+    """A reduced size that trains a usable checkpoint on one CPU core in about two hours.
 
-    The kernel evaluates f on all N*M pairs (about 60 kMAC per pair with the split first layer), so
-    halving both clouds cuts it 4x; the encoders scale with N*k.
+    Every change is a flagged deviation.  Measured on the 2-core development machine (one thread,
+    batch 8, synthesis running on the other core; s per optimiser step): the upstream size does
+    not fit; 256 + 256 points at emb 256 took 8.6 s, at emb 128 with a (128, 64) kernel 3.9 s;
+    192 robot + 192 object points 1.7 s; 128 + 128 points 0.8 s, but then only 12 of Shadow's 26
+    links keep the >= 3 points per-link Kabsch needs (17 at 192 and at 256).  The step is
+    bound by memory traffic through the (B, N, M, h1) pair tensors of the kernel, so it scales
+    with N * M; 192 robot x 128 object points keeps Shadow's 17 links and costs about 1.2 s.
     """
     changes: dict[str, Any] = {
-        "n_robot_points": 256,
-        "n_object_points": 256,
-        "emb_dim": 256,
-        "encoder_conv_dims": (64, 64, 128, 256, 256),
-        "k_encoder": 16,
-        "k_cvae": 10,
-        "transformer_ff_dim": 512,
-        "kernel_chunk": 64,
-        "kernel_checkpoint": True,
+        "n_robot_points": 192,
+        "n_object_points": 128,
+        "emb_dim": 128,
+        "encoder_conv_dims": (64, 64, 128, 128, 128),
+        "k_encoder": 12,
+        "k_cvae": 8,
+        "transformer_ff_dim": 256,
+        "kernel_hidden": (128, 64),
+        "kernel_chunk": 192,
     }
     reasons = (
-        "n_robot_points 512 -> 256 and n_object_points 512 -> 256: the N*M kernel is 4x cheaper "
-        "(CPU budget); multilateration and per-link Kabsch see half the points",
-        "emb_dim 512 -> 256: encoder/transformer/CVAE widths and the kernel input "
-        "(2*(256+64) = 640 instead of 1152)",
-        "encoder_conv_dims last 512 -> 256: the fifth DGCNN edge conv is narrower (fused input "
-        "64+64+128+256+256+256 = 1024 instead of 1536)",
-        "k_encoder 32 -> 16 and k_cvae 20 -> 10: halved with the point density",
-        "transformer_ff_dim 1024 -> 512: kept at 2x emb_dim as upstream",
-        "kernel_chunk 128 -> 64 and kernel_checkpoint on: memory only, numerically identical",
+        "n_robot_points 512 -> 192 and n_object_points 512 -> 128: the N*M kernel is about 11x "
+        "cheaper (CPU budget); 192 robot points still give >= 3 points to every link that 512 "
+        "gives them to on Shadow (17 links), so per-link Kabsch fits the same links",
+        "emb_dim 512 -> 128: encoder/transformer/CVAE widths and the kernel input "
+        "(2*(128+64) = 384 instead of 1152)",
+        "encoder_conv_dims 64, 64, 128, 256, 512 -> 64, 64, 128, 128, 128: the last two DGCNN edge "
+        "convs are narrower (fused input 64+64+128+128+128+128 = 640 instead of 1536)",
+        "k_encoder 32 -> 12 and k_cvae 20 -> 8: scaled with the point density",
+        "transformer_ff_dim 1024 -> 256: kept at 2x emb_dim as upstream",
+        "kernel_hidden 300, 100 -> 128, 64: the per-pair MLP dominates the step (memory traffic "
+        "through the pair tensors)",
+        "kernel_chunk 128 -> 192: memory only, numerically identical",
     )
     return DROConfig(name="cpu_budget", deviations=reasons, **changes)

@@ -23,9 +23,9 @@ IK are batched, the network runs ``NET_CHUNK`` samples at a time (the same value
 eval-mode BN is per sample; at batch 25 the kernel's per-pair tensors would be ~0.5 GB at the
 CPU budget, and one sample at a time was 1.4x faster per grasp on this 2-core CPU).
 
-Options (``--opt key=value``): ``checkpoint`` (a project checkpoint from
-``ggn-bench train dro_grasp``, or an upstream ``network.state_dict()`` file, loaded at the full
-size), ``ik_iters`` (64), ``batch`` (25), ``threads`` (torch threads during ``generate``, 1; the
+Options (``--opt key=value``): ``checkpoint`` (default: the shipped CPU-budget checkpoint,
+``checkpoints/dro_grasp_cpu.pt``; or a project checkpoint from ``ggn-bench train dro_grasp``, or
+an upstream ``network.state_dict()`` file, loaded at the full size), ``ik_iters`` (64), ``batch`` (25), ``threads`` (torch threads during ``generate``, 1; the
 caller's setting is restored).
 """
 
@@ -42,7 +42,7 @@ from baselines.common.ik import IKConfig, PositionIK
 from baselines.common.kabsch import per_link_kabsch
 from baselines.common.multilateration import multilaterate
 from baselines.common.robot_cloud import RobotCloud
-from baselines.dro_grasp.checkpoint import load_model
+from baselines.dro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
 from baselines.dro_grasp.data import object_surface
 from baselines.dro_grasp.initial import inference_start
 from ggn_bench.errors import GGNError
@@ -54,8 +54,8 @@ from ggn_bench.hands.model import HandModel
 GENERATOR_VERSION = "1"
 NET_CHUNK = 1  # samples per network call
 NO_CHECKPOINT = (
-    "dro_grasp: no checkpoint is shipped yet; train one with `ggn-bench train dro_grasp --data DIR "
-    "--out runs/dro_grasp` and pass it with --opt checkpoint=runs/dro_grasp/best.pt (or model.pt), "
+    f"dro_grasp: the shipped checkpoint {DEFAULT_CHECKPOINT} is missing (an incomplete install?); "
+    "train one with `ggn-bench train dro_grasp --data DIR --out runs/dro_grasp` and pass it with --opt checkpoint=runs/dro_grasp/best.pt (or model.pt), "
     "or pass an upstream DRO-Grasp network state_dict (.pth) with --opt checkpoint=PATH")
 
 
@@ -90,7 +90,9 @@ class DROGraspGenerator(GeneratorBase):
     def __init__(self, checkpoint: str | None = None, ik_iters: int = 64, batch: int = 25,
                  threads: int = 1) -> None:
         if checkpoint is None or str(checkpoint).strip() == "":
-            raise GGNError(NO_CHECKPOINT)
+            if not DEFAULT_CHECKPOINT.is_file():
+                raise GGNError(NO_CHECKPOINT)
+            checkpoint = DEFAULT_CHECKPOINT
         if int(ik_iters) < 1 or int(batch) < 1:
             raise GGNError(f"dro_grasp: ik_iters and batch must be >= 1, got {ik_iters} and {batch}")
         self.ik_iters, self.batch, self.threads = int(ik_iters), int(batch), int(threads)

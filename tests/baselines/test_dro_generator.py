@@ -43,8 +43,11 @@ def tiny_checkpoint(tmp_path_factory, sphere) -> str:
     return str(out / "model.pt")
 
 
-def test_registered_and_clear_without_a_checkpoint() -> None:
+def test_registered_and_clear_without_a_checkpoint(monkeypatch, tmp_path) -> None:
+    import baselines.dro_grasp.generator as generator_module
+
     assert available_methods()["dro_grasp"] == "baselines.dro_grasp.generator:DROGraspGenerator"
+    monkeypatch.setattr(generator_module, "DEFAULT_CHECKPOINT", tmp_path / "missing.pt")  # an incomplete install
     for make in (DROGraspGenerator, lambda: create_generator("dro_grasp")):
         with pytest.raises(GGNError, match=r"ggn-bench train dro_grasp.*--opt checkpoint="):
             make()
