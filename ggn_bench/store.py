@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -270,18 +271,38 @@ def read_chunks(run_dir: Path) -> pd.DataFrame:
     return df
 
 
-def find_runs(paths: list[Path]) -> list[Path]:
-    """Expand arguments into run folders: a run folder itself, or a folder of runs."""
-    runs: list[Path] = []
-    for p in paths:
-        p = Path(p)
-        if (p / "meta.json").is_file():
-            runs.append(p)
-        elif p.is_dir():
-            runs.extend(sorted(d for d in p.iterdir() if (d / "meta.json").is_file()))
-        else:
+def find_runs(paths: Sequence[Path], skip: Sequence[Path] = ()) -> list[Path]:
+    """The run folders under ``paths`` at any depth, in argument order and then sorted, each
+    once; runs under a folder of ``skip`` are left out.
+
+    A run folder is recognised by its ``meta.json``, and the search stops there (a run's
+    ``chunks/`` are never walked). Hidden folders below the given ones (``.cache``) are skipped;
+    a hidden folder given by name (``.ci-results``) is read. A path that does not exist is an
+    error naming it; a folder without runs adds none (the caller decides whether that is one)."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if not p.exists():
             raise GGNError(f"{p}: no such results folder")
-    return runs
+        found += _runs_under(p)
+    skipped = [Path(s).resolve() for s in skip]
+    unique: dict[Path, Path] = {}
+    for run in found:
+        if not any(run.resolve().is_relative_to(s) for s in skipped):
+            unique.setdefault(run.resolve(), run)
+    return list(unique.values())
+
+
+def _runs_under(root: Path) -> list[Path]:
+    if (root / "meta.json").is_file():
+        return [root]
+    runs = []
+    for folder, dirs, files in os.walk(root):
+        if "meta.json" in files and Path(folder) != root:
+            runs.append(Path(folder))
+            dirs[:] = []  # a run's chunks hold no runs
+            continue
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+    return sorted(runs)
 
 
 def find_run(path: Path) -> Path:

@@ -21,11 +21,12 @@ from ggn_bench.fileio import atomic_write
 from ggn_bench.report.check import check_against_reference
 from ggn_bench.report.formats import FORMATS, format_tables
 from ggn_bench.report.frame import refuse_mixed_backends
-from ggn_bench.report.runs import describe_runs, discover_runs
+from ggn_bench.report.labels import describe_runs
 from ggn_bench.report.tables import build_tables
-from ggn_bench.store import RunMeta, load_results
+from ggn_bench.store import RunMeta, find_runs, load_results
 
 DEFAULT_RESULTS = Path("results")
+REFERENCE_RUNS = DEFAULT_RESULTS / "reference"
 
 ReportFormat = Enum("ReportFormat", {name: name for name in FORMATS}, type=str)
 ReportFormat.__doc__ = "Output formats of ``report``: one per registered renderer."
@@ -76,7 +77,10 @@ def report_command(
                                                "backends (sapien, maniskill) in one report.")] = False,
 ) -> None:
     """Print the paper's tables (success per hand, finger removal, per object, penetration, diversity)."""
-    found = discover_runs(list(runs) if runs else [DEFAULT_RESULTS])
+    found = find_runs(runs) if runs else find_runs([DEFAULT_RESULTS], skip=[REFERENCE_RUNS])
+    if not runs and REFERENCE_RUNS.is_dir():  # the committed references are CI's, not the user's runs
+        typer.echo(f"(the committed reference runs in {REFERENCE_RUNS} are left out: name the folder to include them)",
+                   err=True)
     if not found:
         raise GGNError(f"{', '.join(str(r) for r in runs or [DEFAULT_RESULTS])}: no results runs found "
                        "(a run is a folder with a meta.json, at any depth)")

@@ -9,6 +9,7 @@ import json
 import re
 from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 
 from ggn_bench.store import RunMeta
 
@@ -71,3 +72,10 @@ def run_labels(metas: Mapping[str, RunMeta]) -> dict[str, str]:
 def label_sort_key(label: str) -> list[tuple[int, object]]:
     """Numbers inside a label compare as numbers: ``steps=2`` before ``steps=10``."""
     return [(1, int(part)) if part.isdigit() else (0, part) for part in re.split(r"(\d+)", label)]
+
+
+def describe_runs(runs: Sequence[Path], most: int = 8) -> str:
+    """One line naming the runs a report took (the first ``most`` of them)."""
+    names = [str(r) for r in runs]
+    shown = ", ".join(names[:most]) + (f", ... ({len(names) - most} more)" if len(names) > most else "")
+    return f"{len(names)} run{'s' if len(names) != 1 else ''}: {shown}"

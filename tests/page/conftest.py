@@ -13,8 +13,7 @@ import pandas as pd
 import pytest
 
 from ggn_bench.report.cli import PageRequest
-from ggn_bench.report.runs import discover_runs
-from ggn_bench.store import RunMeta, load_results
+from ggn_bench.store import RunMeta, find_runs, load_results
 
 REFERENCE = Path(__file__).resolve().parents[2] / "results" / "reference"
 HANDS = ["allegro", "barrett"]
@@ -33,7 +32,7 @@ class BuiltPage:
 
 @pytest.fixture(scope="session")
 def reference_subset() -> tuple[pd.DataFrame, dict[str, RunMeta], list[Path]]:
-    runs = discover_runs([REFERENCE])
+    runs = find_runs([REFERENCE])
     df, metas = load_results(runs)
     df = df[df["hand"].isin(HANDS) & df["object"].isin(OBJECTS)].reset_index(drop=True)
     return df, metas, runs

@@ -352,8 +352,13 @@ def test_a_version_is_named_only_on_the_runs_that_differ_from_most() -> None:
                       "direct": 'm [2, checkpoint="direct.pt"]'}
 
 
-def test_same_run_twice_is_refused(two_hands: Path) -> None:
-    df, metas = load_results([two_hands, two_hands])
+def test_same_run_twice_is_refused(two_hands: Path, tmp_path: Path) -> None:
+    import shutil
+
+    df, metas = load_results([two_hands, two_hands])  # the same folder twice is read once
+    assert len(df) == len(load_results([two_hands])[0])
+    copy = shutil.copytree(two_hands, tmp_path / "copy" / two_hands.name)  # a copy is the same run again
+    df, metas = load_results([two_hands, copy])
     with pytest.raises(GGNError, match="appear twice"):
         build_tables(df, metas)
 
