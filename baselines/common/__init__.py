@@ -1,8 +1,8 @@
-"""What DRO-Grasp and TRO-Grasp share (docs/baselines.md section 4): the link-attached robot
-point cloud, FPS and kNN, closed-form multilateration, (per-link) Kabsch, and a batched
-position IK with a free root; for TRO-Grasp also basis point sets (``bps``) and a
-Levenberg-Marquardt position IK (``lm_ik``). Torch, batched, deterministic; each module cites the upstream
-code it follows."""
+"""What the baselines share (docs/baselines.md section 4): the link-attached robot point cloud,
+FPS and kNN, closed-form multilateration, (per-link) Kabsch, a batched position IK with a free
+root, basis point sets (``bps``) and a Levenberg-Marquardt position IK (``lm_ik``) for TRO-Grasp,
+and for the three trainers the checkpoint file I/O (``checkpoint_io``) and the training log
+(``train_log``). Torch, batched, deterministic; each module cites the upstream code it follows."""
 
 from baselines.common.bps import bps_basis, bps_dists
 from baselines.common.ik import IKConfig, IKResult, PositionIK, solve_ik

@@ -15,19 +15,23 @@ the file.
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
+from baselines.common.checkpoint_io import (
+    export_without_training_state,
+    is_state_dict,
+    read_project_doc,
+    save_doc,
+    torch_load,
+)
 from baselines.dro_grasp.config import DROConfig, full
 from baselines.dro_grasp.data import CLOUD_SEED, POINTS_PER_LINK
 from baselines.dro_grasp.network import DROGraspNet
 from baselines.dro_grasp.upstream import load_upstream_state_dict
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write, file_sha256
+from ggn_bench.fileio import file_sha256
 
 # the shipped checkpoint (CPU budget, trained on the project's data; docs/baselines.md says how)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "dro_grasp_cpu.pt"
@@ -67,31 +71,12 @@ def save_checkpoint(path: Path, model: DROGraspNet, *, budget: str, hands: dict[
     }
     if training_state is not None:
         doc["training_state"] = training_state
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(path), buf.getvalue())
-    return Path(path)
-
-
-def _torch_load(path: Path) -> Any:
-    if not path.is_file():
-        raise GGNError(f"{path}: DRO-Grasp checkpoint not found")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises assorted types for foreign or damaged files
-        raise GGNError(f"{path}: not a readable DRO-Grasp checkpoint ({type(exc).__name__}: "
-                       f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    return save_doc(path, doc)
 
 
 def read_checkpoint(path: Path) -> dict[str, Any]:
     """The raw dict of a project checkpoint (format header checked)."""
-    path = Path(path)
-    doc = _torch_load(path)
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
-        raise GGNError(f"{path}: not a DRO-Grasp project checkpoint (no '{CHECKPOINT_FORMAT}' header)")
-    if doc.get("format_version") != FORMAT_VERSION:
-        raise GGNError(f"{path}: checkpoint format version {doc.get('format_version')}, this code reads {FORMAT_VERSION}")
-    return doc
+    return read_project_doc(path, "DRO-Grasp", CHECKPOINT_FORMAT, FORMAT_VERSION)
 
 
 def model_from_doc(doc: dict[str, Any], path: Path) -> DROGraspNet:
@@ -119,16 +104,11 @@ def model_from_doc(doc: dict[str, Any], path: Path) -> DROGraspNet:
     return model
 
 
-def _looks_like_state_dict(doc: Any) -> bool:
-    return isinstance(doc, dict) and bool(doc) and all(
-        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in doc.items())
-
-
 def load_model(path: Path | str) -> tuple[DROGraspNet, DROCheckpointInfo]:
     """Network (eval mode, CPU) and provenance from a project checkpoint or an upstream
     ``network.state_dict()`` file (full-size config)."""
     path = Path(path).expanduser()
-    doc = _torch_load(path)
+    doc = torch_load(path, "DRO-Grasp")
     sha = file_sha256(path)
     if isinstance(doc, dict) and doc.get("format") == CHECKPOINT_FORMAT:
         doc = read_checkpoint(path)
@@ -140,7 +120,7 @@ def load_model(path: Path | str) -> tuple[DROGraspNet, DROCheckpointInfo]:
                                  {"seed": CLOUD_SEED, "points_per_link": POINTS_PER_LINK},
                                  train_config=dict(doc.get("train_config", {})))
         return model, info
-    if not _looks_like_state_dict(doc):
+    if not is_state_dict(doc):
         what = type(doc).__name__ if not isinstance(doc, dict) else f"a dict with keys {sorted(map(str, doc))[:5]}"
         raise GGNError(f"{path}: neither a DRO-Grasp project checkpoint nor an upstream network.state_dict() "
                        f"(found {what})")
@@ -154,10 +134,5 @@ def load_model(path: Path | str) -> tuple[DROGraspNet, DROCheckpointInfo]:
 
 
 def export_checkpoint(src: Path, dst: Path) -> Path:
-    """A copy without the optimiser and RNG state."""
-    doc = read_checkpoint(src)
-    doc.pop("training_state", None)
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(dst), buf.getvalue())
-    return Path(dst)
+    """A copy without the optimiser and RNG state (``model.pt``, ``best.pt``, the shipped file)."""
+    return export_without_training_state(read_checkpoint(src), dst)

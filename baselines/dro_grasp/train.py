@@ -27,11 +27,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
 
+from baselines.common.train_log import append_record, loss_summary, read_log, validation_summary
 from baselines.dro_grasp.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from baselines.dro_grasp.cli import DROTrainConfig, adapt_config
 from baselines.dro_grasp.config import DROConfig
@@ -231,7 +231,7 @@ class DROTrainer:
             window.append(last)
             if self.step % cfg.log_every == 0 or self.step == end:
                 rec = _window_record(self.step, window, cfg.pretrain_steps, self.mcfg.batch_size)
-                _append(log_path, rec)
+                append_record(log_path, rec)
                 if progress:
                     progress(rec)
                 window = []
@@ -252,7 +252,7 @@ class DROTrainer:
             val = self.validation_loss()
             if val:
                 rec = {"step": self.step, **val}
-                _append(log_path, rec)
+                append_record(log_path, rec)
                 if progress:
                     progress(rec)
                 new_best = val["val_total"] < self.best_val
@@ -263,11 +263,6 @@ class DROTrainer:
         if new_best:
             export_checkpoint(self.checkpoint_path, self.out / "best.pt")
         (self.out / "log_summary.json").write_text(json.dumps(summary, indent=2))
-
-
-def _append(path: Path, rec: dict) -> None:
-    with open(path, "a") as fh:
-        fh.write(json.dumps(rec) + "\n")
 
 
 def _window_record(step: int, window: list[dict[str, float]], pretrain_steps: int, batch: int) -> dict:
@@ -281,31 +276,6 @@ def _window_record(step: int, window: list[dict[str, float]], pretrain_steps: in
             "samples_per_s": round(batch * len(window) / max(seconds, 1e-9), 2)}
 
 
-def read_log(path: Path) -> list[dict]:
-    """Records merged per step (training and validation of one step; a resumed run's re-logged
-    steps keep their latest values)."""
-    if not path.is_file():
-        return []
-    by_step: dict[int, dict] = {}
-    for line in path.read_text().splitlines():
-        if line.strip():
-            r = json.loads(line)
-            by_step.setdefault(r["step"], {}).update(r)
-    return [by_step[s] for s in sorted(by_step)]
-
-
 def summarize_log(path: Path) -> dict:
-    rows = [r for r in read_log(path) if "total" in r]
-    out: dict[str, Any] = {}
-    if rows:
-        k = max(1, len(rows) // 10)
-        losses = [r["total"] for r in rows]
-        out |= {"records": len(rows), "last_step": rows[-1]["step"], "first_loss": losses[0],
-                "first_10pct_mean": float(np.mean(losses[:k])), "last_10pct_mean": float(np.mean(losses[-k:])),
-                "median_s_per_step": float(np.median([r["s_per_step"] for r in rows])),
-                "nan_dropped": int(sum(r.get("nan_dropped", 0) for r in rows))}
-    val = [r for r in read_log(path) if "val_total" in r]
-    if val:
-        best = min(val, key=lambda r: r["val_total"])
-        out |= {"last_val_loss": val[-1]["val_total"], "best_val_loss": best["val_total"], "best_val_step": best["step"]}
-    return out
+    rows = read_log(path)
+    return loss_summary(rows) | validation_summary(rows)

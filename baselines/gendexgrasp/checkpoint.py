@@ -11,18 +11,22 @@ state dict, loaded into the upstream-size network (:mod:`.upstream`).  Every pro
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
+from baselines.common.checkpoint_io import (
+    export_without_training_state,
+    is_state_dict,
+    read_project_doc,
+    save_doc,
+    torch_load,
+)
 from baselines.gendexgrasp.config import GenDexConfig, upstream
 from baselines.gendexgrasp.network import PointNetCVAE
 from baselines.gendexgrasp.upstream import load_upstream_state_dict
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write, file_sha256
+from ggn_bench.fileio import file_sha256
 
 CHECKPOINT_FORMAT = "gendexgrasp-checkpoint"
 FORMAT_VERSION = 1
@@ -50,31 +54,12 @@ def save_checkpoint(path: Path, model: PointNetCVAE, **meta: Any) -> Path:
     ``training_state`` for a resumable ``last.pt``)."""
     doc = {"format": CHECKPOINT_FORMAT, "format_version": FORMAT_VERSION, "gendex_config": model.cfg.to_dict(),
            **meta, "model": {k: v.detach().cpu() for k, v in model.state_dict().items()}}
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(path), buf.getvalue())
-    return Path(path)
-
-
-def _torch_load(path: Path) -> Any:
-    if not path.is_file():
-        raise GGNError(f"{path}: GenDexGrasp checkpoint not found")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises assorted types for foreign or damaged files
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        raise GGNError(f"{path}: not a readable GenDexGrasp checkpoint ({type(exc).__name__}: {first})") from None
+    return save_doc(path, doc)
 
 
 def read_checkpoint(path: Path) -> dict[str, Any]:
     """The raw dict of a project checkpoint (format header checked)."""
-    path = Path(path)
-    doc = _torch_load(path)
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
-        raise GGNError(f"{path}: not a GenDexGrasp project checkpoint (no '{CHECKPOINT_FORMAT}' header)")
-    if doc.get("format_version") != FORMAT_VERSION:
-        raise GGNError(f"{path}: checkpoint format version {doc.get('format_version')}, this code reads {FORMAT_VERSION}")
-    return doc
+    return read_project_doc(path, "GenDexGrasp", CHECKPOINT_FORMAT, FORMAT_VERSION)
 
 
 def _model_from_doc(doc: dict[str, Any], path: Path) -> PointNetCVAE:
@@ -90,16 +75,11 @@ def _model_from_doc(doc: dict[str, Any], path: Path) -> PointNetCVAE:
     return model
 
 
-def _is_state_dict(doc: Any) -> bool:
-    return isinstance(doc, dict) and bool(doc) and all(
-        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in doc.items())
-
-
 def load_model(path: Path | str) -> tuple[PointNetCVAE, GenDexCheckpointInfo]:
     """The CVAE (eval mode, CPU) and its provenance, from a project checkpoint or an upstream
     ``pointnet_cvae_model.pth`` state dict (upstream sizes)."""
     path = Path(path).expanduser()
-    doc = _torch_load(path)
+    doc = torch_load(path, "GenDexGrasp")
     sha = file_sha256(path)
     if isinstance(doc, dict) and doc.get("format") == CHECKPOINT_FORMAT:
         doc = read_checkpoint(path)
@@ -109,7 +89,7 @@ def load_model(path: Path | str) -> tuple[PointNetCVAE, GenDexCheckpointInfo]:
                                     data_hash=str(doc.get("data_hash", "")), epoch=int(doc.get("epoch", 0)),
                                     step=int(doc.get("step", 0)))
         return model, info
-    if not _is_state_dict(doc):
+    if not is_state_dict(doc):
         what = type(doc).__name__ if not isinstance(doc, dict) else f"a dict with keys {sorted(map(str, doc))[:5]}"
         raise GGNError(f"{path}: neither a GenDexGrasp project checkpoint nor an upstream PointNetCVAE "
                        f"state_dict (found {what})")
@@ -123,10 +103,5 @@ def load_model(path: Path | str) -> tuple[PointNetCVAE, GenDexCheckpointInfo]:
 
 
 def export_checkpoint(src: Path, dst: Path) -> Path:
-    """A copy without the optimiser state (what ``--opt checkpoint=`` and the shipped file use)."""
-    doc = read_checkpoint(src)
-    doc.pop("training_state", None)
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(dst), buf.getvalue())
-    return Path(dst)
+    """A copy without the optimiser and RNG state (``model.pt``, ``best.pt``, the shipped file)."""
+    return export_without_training_state(read_checkpoint(src), dst)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common.train_log import append_record, read_log, validation_summary
 from baselines.gendexgrasp.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from baselines.gendexgrasp.cli import GenDexTrainConfig, adapt_config
 from baselines.gendexgrasp.config import GenDexConfig
@@ -222,7 +223,7 @@ class GenDexTrainer:
         val = self.validation()
         if val:
             rec = {"epoch": self.epoch, "step": self.step, **val}
-            _append(log, rec)
+            append_record(log, rec)
             if progress:
                 progress(rec)
         new_best = not val or val["val_recon"] < self.best_val
@@ -246,31 +247,16 @@ class GenDexTrainer:
         rec = {"epoch": self.epoch, "step": self.step, "kld_weight": kld_weight(self.mcfg, self.epoch),
                **{k: float(np.mean([w[k] for w in window])) for k in ("total", "recon", "kld")},
                "s_per_step": round(secs / len(window), 4)}
-        _append(log, rec)
+        append_record(log, rec)
         if progress:
             progress(rec)
 
 
-def _append(path: Path, rec: dict) -> None:
-    with open(path, "a") as fh:
-        fh.write(json.dumps(rec) + "\n")
-
-
-def read_log(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 def summarize_log(path: Path) -> dict[str, Any]:
-    rows = read_log(path)
+    rows = read_log(path, merge_steps=False)
     train = [r for r in rows if "recon" in r]
-    val = [r for r in rows if "val_recon" in r]
     out: dict[str, Any] = {}
     if train:
         out |= {"records": len(train), "last_step": train[-1]["step"], "first_recon": train[0]["recon"],
                 "last_recon": train[-1]["recon"], "median_s_per_step": float(np.median([r["s_per_step"] for r in train]))}
-    if val:
-        best = min(val, key=lambda r: r["val_recon"])
-        out |= {"best_val_recon": best["val_recon"], "best_val_epoch": best["epoch"], "last_val_recon": val[-1]["val_recon"]}
-    return out
+    return out | validation_summary(rows, "val_recon", at="epoch")

@@ -12,13 +12,16 @@ an exact resume.  An upstream checkpoint loads into the full-size config through
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
+from baselines.common.checkpoint_io import (
+    export_without_training_state,
+    read_project_doc,
+    save_doc,
+    torch_load,
+)
 from baselines.tro_grasp.config import TROConfig, full
 from baselines.tro_grasp.data import CLOUD_SEED, POINTS_PER_LINK
 from baselines.tro_grasp.network import TROGraspNet
@@ -28,7 +31,7 @@ from baselines.tro_grasp.upstream import (
     upstream_model_state,
 )
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write, file_sha256
+from ggn_bench.fileio import file_sha256
 
 CHECKPOINT_FORMAT = "tro-grasp-checkpoint"
 FORMAT_VERSION = 1
@@ -65,31 +68,12 @@ def save_checkpoint(path: Path, model: TROGraspNet, *, budget: str, hands: dict[
     }
     if training_state is not None:
         doc["training_state"] = training_state
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(path), buf.getvalue())
-    return Path(path)
-
-
-def _torch_load(path: Path) -> Any:
-    if not path.is_file():
-        raise GGNError(f"{path}: TRO-Grasp checkpoint not found")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises assorted types for foreign or damaged files
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        raise GGNError(f"{path}: not a readable TRO-Grasp checkpoint ({type(exc).__name__}: {first})") from None
+    return save_doc(path, doc)
 
 
 def read_checkpoint(path: Path) -> dict[str, Any]:
     """The raw dict of a project checkpoint (format header checked)."""
-    path = Path(path)
-    doc = _torch_load(path)
-    if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
-        raise GGNError(f"{path}: not a TRO-Grasp project checkpoint (no '{CHECKPOINT_FORMAT}' header)")
-    if doc.get("format_version") != FORMAT_VERSION:
-        raise GGNError(f"{path}: checkpoint format version {doc.get('format_version')}, this code reads {FORMAT_VERSION}")
-    return doc
+    return read_project_doc(path, "TRO-Grasp", CHECKPOINT_FORMAT, FORMAT_VERSION)
 
 
 def model_from_doc(doc: dict[str, Any], path: Path) -> TROGraspNet:
@@ -110,7 +94,7 @@ def load_model(path: Path | str) -> tuple[TROGraspNet, TROCheckpointInfo]:
     """Network (eval mode, CPU) and provenance from a project checkpoint or an upstream
     ``{"model_state": ...}`` training checkpoint (full-size config, keys checked)."""
     path = Path(path).expanduser()
-    doc = _torch_load(path)
+    doc = torch_load(path, "TRO-Grasp")
     sha = file_sha256(path)
     if isinstance(doc, dict) and doc.get("format") == CHECKPOINT_FORMAT:
         doc = read_checkpoint(path)
@@ -136,10 +120,5 @@ def load_model(path: Path | str) -> tuple[TROGraspNet, TROCheckpointInfo]:
 
 
 def export_checkpoint(src: Path, dst: Path) -> Path:
-    """A copy without the optimiser and RNG state (what is shipped)."""
-    doc = read_checkpoint(src)
-    doc.pop("training_state", None)
-    buf = io.BytesIO()
-    torch.save(doc, buf)
-    atomic_write(Path(dst), buf.getvalue())
-    return Path(dst)
+    """A copy without the optimiser and RNG state (``model.pt``, ``best.pt``, the shipped file)."""
+    return export_without_training_state(read_checkpoint(src), dst)

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common.train_log import append_record, loss_summary, read_log, validation_summary
 from baselines.tro_grasp.checkpoint import export_checkpoint, read_checkpoint, save_checkpoint
 from baselines.tro_grasp.cli import TROTrainConfig, adapt_config
 from baselines.tro_grasp.config import TROConfig
@@ -232,7 +233,7 @@ class TROTrainer:
             stage_end = self.step == cfg.vqvae_steps
             if self.step % cfg.log_every == 0 or self.step == end or stage_end:
                 rec = _window_record(self.step, window, cfg.vqvae_steps, self.mcfg.batch_size)
-                _append(log_path, rec)
+                append_record(log_path, rec)
                 if progress:
                     progress(rec)
                 window = []
@@ -253,7 +254,7 @@ class TROTrainer:
             val = self.validation_loss()
             if val:
                 rec = {"step": self.step, **val}
-                _append(log_path, rec)
+                append_record(log_path, rec)
                 if progress:
                     progress(rec)
                 new_best = val["val_total"] < self.best_val
@@ -266,11 +267,6 @@ class TROTrainer:
         (self.out / "log_summary.json").write_text(json.dumps(summary, indent=2))
 
 
-def _append(path: Path, rec: dict) -> None:
-    with open(path, "a") as fh:
-        fh.write(json.dumps(rec) + "\n")
-
-
 def _window_record(step: int, window: list[dict[str, float]], vqvae_steps: int, batch: int) -> dict[str, Any]:
     keys = [k for k in window[-1] if k != "seconds"]
     rows = [w for w in window if all(k in w for k in keys)]
@@ -281,34 +277,11 @@ def _window_record(step: int, window: list[dict[str, float]], vqvae_steps: int, 
             "samples_per_s": round(batch * len(window) / max(seconds, 1e-9), 2)}
 
 
-def read_log(path: Path) -> list[dict]:
-    """Records merged per step (a resumed run's re-logged steps keep their latest values)."""
-    if not path.is_file():
-        return []
-    by_step: dict[int, dict] = {}
-    for line in path.read_text().splitlines():
-        if line.strip():
-            r = json.loads(line)
-            by_step.setdefault(r["step"], {}).update(r)
-    return [by_step[s] for s in sorted(by_step)]
-
-
 def summarize_log(path: Path) -> dict:
     log = read_log(path)
-    rows = [r for r in log if "total" in r]
     out: dict[str, Any] = {}
     vq = [r for r in log if "vq_total" in r]
     if vq:
         out |= {"vqvae_records": len(vq), "vqvae_first_chamfer": vq[0]["vq_chamfer"],
                 "vqvae_last_chamfer": vq[-1]["vq_chamfer"], "vqvae_last_perplexity": vq[-1]["vq_perplexity"]}
-    if rows:
-        k = max(1, len(rows) // 10)
-        losses = [r["total"] for r in rows]
-        out |= {"records": len(rows), "last_step": rows[-1]["step"], "first_loss": losses[0],
-                "first_10pct_mean": float(np.mean(losses[:k])), "last_10pct_mean": float(np.mean(losses[-k:])),
-                "median_s_per_step": float(np.median([r["s_per_step"] for r in rows]))}
-    val = [r for r in log if "val_total" in r]
-    if val:
-        best = min(val, key=lambda r: r["val_total"])
-        out |= {"last_val_loss": val[-1]["val_total"], "best_val_loss": best["val_total"], "best_val_step": best["step"]}
-    return out
+    return out | loss_summary(log) | validation_summary(log)

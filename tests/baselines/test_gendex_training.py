@@ -153,7 +153,7 @@ def test_tiny_run_learns_keeps_the_best_epoch_and_resumes_exactly(tmp_path, tiny
     full = GenDexTrainer(run_config(tmp_path / "full", **cfg_kw), tiny_set, hands, model_config=TINY)
     res = full.run()
     assert not res.stopped_early and res.epoch == 3
-    log = read_log(tmp_path / "full" / "log.jsonl")
+    log = read_log(tmp_path / "full" / "log.jsonl", merge_steps=False)
     val = [r for r in log if "val_recon" in r]
     assert len(val) == 3
     best = read_checkpoint(tmp_path / "full" / "best.pt")
