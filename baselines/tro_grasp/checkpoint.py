@@ -33,6 +33,8 @@ from baselines.tro_grasp.upstream import (
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import file_sha256
 
+# the shipped checkpoint (CPU budget, trained on the project's data; docs/baselines.md says how)
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "tro_grasp_cpu.pt"
 CHECKPOINT_FORMAT = "tro-grasp-checkpoint"
 FORMAT_VERSION = 1
 DEFAULT_CLOUD = {"seed": CLOUD_SEED, "points_per_link": POINTS_PER_LINK}

@@ -20,7 +20,8 @@ The object cloud is a fixed FPS (from index 0) of ``n_object_points`` of the obj
 points (upstream: its fixed 512-point file).  Draws come from one generator seeded by ``seed``.
 
 Options (``--opt key=value``): ``checkpoint`` (a project checkpoint from ``ggn-bench train
-tro_grasp``, or an upstream training checkpoint with ``model_state``), ``mode``
+tro_grasp``, or an upstream training checkpoint with ``model_state``; default: the shipped
+CPU-budget checkpoint), ``mode``
 (``unconditioned`` or ``palm_conditioned``), ``batch`` (samples per diffusion batch, 100 as
 upstream's ``split_batch_size``), ``ik_iters`` (64), ``threads`` (1, restored after each call).
 """
@@ -37,7 +38,7 @@ import torch
 
 from baselines.common.lm_ik import LMConfig, LMPositionIK
 from baselines.common.pointcloud import fps
-from baselines.tro_grasp.checkpoint import load_model
+from baselines.tro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
 from baselines.tro_grasp.data import HandGraph, hand_graph, pad_nodes
 from baselines.tro_grasp.diffusion import GraphBatch, sample
 from baselines.tro_grasp.se3 import matrix_to_vec
@@ -50,9 +51,10 @@ from ggn_bench.hands.model import HandModel
 GENERATOR_VERSION = "1"
 MODES = ("unconditioned", "palm_conditioned")
 NO_CHECKPOINT = (
-    "tro_grasp: no checkpoint is shipped yet; train one with `ggn-bench train tro_grasp --data DIR "
-    "--out runs/tro_grasp` and pass it with --opt checkpoint=runs/tro_grasp/best.pt (or model.pt), "
-    "or pass an upstream TRO-Grasp training checkpoint (a dict with model_state) with --opt checkpoint=PATH")
+    f"tro_grasp: the shipped checkpoint {DEFAULT_CHECKPOINT} is missing (an incomplete install?); train one "
+    "with `ggn-bench train tro_grasp --data DIR --out runs/tro_grasp` and pass it with "
+    "--opt checkpoint=runs/tro_grasp/best.pt (or model.pt), or pass an upstream TRO-Grasp training "
+    "checkpoint (a dict with model_state) with --opt checkpoint=PATH")
 
 
 def initial_state(lower: torch.Tensor, upper: torch.Tensor, n: int, gen: torch.Generator
@@ -95,7 +97,9 @@ class TROGraspGenerator(GeneratorBase):
     def __init__(self, checkpoint: str | None = None, mode: str = "unconditioned", batch: int = 100,
                  ik_iters: int = 64, threads: int = 1) -> None:
         if checkpoint is None or str(checkpoint).strip() == "":
-            raise GGNError(NO_CHECKPOINT)
+            if not DEFAULT_CHECKPOINT.is_file():
+                raise GGNError(NO_CHECKPOINT)
+            checkpoint = DEFAULT_CHECKPOINT
         if mode not in MODES:
             raise GGNError(f"tro_grasp: mode {mode!r}: choose one of {', '.join(MODES)}")
         if int(batch) < 1 or int(ik_iters) < 1:

@@ -179,8 +179,9 @@ def tiny_checkpoint(tmp_path_factory, data, hands) -> str:
     return str(out / "model.pt")
 
 
-def test_generator_is_registered_and_needs_a_checkpoint():
+def test_generator_is_registered_and_says_how_to_train_when_the_shipped_checkpoint_is_missing(monkeypatch, tmp_path):
     assert "tro_grasp" in available_methods()
+    monkeypatch.setattr("baselines.tro_grasp.generator.DEFAULT_CHECKPOINT", tmp_path / "missing.pt")
     with pytest.raises(GGNError, match="ggn-bench train tro_grasp"):
         TROGraspGenerator()
     with pytest.raises(GGNError, match="mode"):
