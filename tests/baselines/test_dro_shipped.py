@@ -11,20 +11,13 @@ from baselines.dro_grasp.config import cpu_budget
 from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import create_generator
 from ggn_bench.hands import load_hand
-from ggn_bench.hands.names import TRAINING_HANDS
+from tests.baselines.shipped import check_shipped
 from tests.baselines.test_dro_training import point_object
 
 
 def test_the_shipped_checkpoint_is_the_cpu_budget_trained_on_the_training_hands():
-    assert DEFAULT_CHECKPOINT.is_file(), f"{DEFAULT_CHECKPOINT} is not shipped"
-    assert DEFAULT_CHECKPOINT.stat().st_size <= 20 * 2**20
-    model, info = load_model(DEFAULT_CHECKPOINT)
-    assert info.kind == "project" and info.budget == "cpu" and info.step > 0 and info.data_hash
-    assert set(info.hands) == set(TRAINING_HANDS)
-    base = cpu_budget()
-    for field in ("n_robot_points", "n_object_points", "emb_dim", "kernel_hidden", "latent_dim"):
-        assert getattr(info.config, field) == getattr(base, field), field
-    assert all(torch.isfinite(p).all() for p in model.parameters())
+    check_shipped(DEFAULT_CHECKPOINT, load_model, cpu_budget(),
+                  ("n_robot_points", "n_object_points", "emb_dim", "kernel_hidden", "latent_dim"))
 
 
 def test_the_default_method_runs_on_a_finger_removal_hand():

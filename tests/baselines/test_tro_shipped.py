@@ -13,21 +13,14 @@ from baselines.tro_grasp.config import cpu_budget
 from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import create_generator
 from ggn_bench.hands import load_hand
-from ggn_bench.hands.names import TRAINING_HANDS
+from tests.baselines.shipped import check_shipped
 from tests.baselines.test_dro_training import point_object
 
 
 def test_the_shipped_checkpoint_is_the_cpu_budget_trained_on_the_training_hands():
-    assert DEFAULT_CHECKPOINT.is_file(), f"{DEFAULT_CHECKPOINT} is not shipped"
-    assert DEFAULT_CHECKPOINT.stat().st_size <= 20 * 2**20
-    model, info = load_model(DEFAULT_CHECKPOINT)
-    assert info.kind == "project" and info.budget == "cpu" and info.step > 0 and info.data_hash
-    assert set(info.hands) == set(TRAINING_HANDS)
-    base = cpu_budget()
-    for field in ("width", "num_layers", "n_t_training", "sa_mlps", "vq_codebook", "max_link_node"):
-        assert getattr(info.config, field) == getattr(base, field), field
+    _, info = check_shipped(DEFAULT_CHECKPOINT, load_model, cpu_budget(),
+                            ("width", "num_layers", "n_t_training", "sa_mlps", "vq_codebook", "max_link_node"))
     assert info.train_config.get("vqvae_steps", 0) > 0  # the VQ-VAE was pretrained, not left random
-    assert all(torch.isfinite(p).all() for p in model.parameters())
 
 
 @pytest.mark.parametrize("hand_name", ["allegro_wo_f2", "leap"])

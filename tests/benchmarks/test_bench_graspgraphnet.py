@@ -22,6 +22,7 @@ from ggn_bench.graspgraphnet.generator import GraspGraphNetGenerator
 from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.graspgraphnet.train import Trainer
 from ggn_bench.hands import load_hand
+from tests.benchmarks.generation import bench_generation
 from tests.graspgraphnet.conftest import point_object, synthetic_grasps
 
 
@@ -42,25 +43,10 @@ def test_bench_generate(benchmark, checkpoint_path, steps, refine, batch):
     hand, obj = load_hand("allegro"), point_object("sphere", "sphere")
     obj.convex_parts = [trimesh.creation.icosphere(subdivisions=3, radius=0.04)]  # for the refinement's SDF
     gen = GraspGraphNetGenerator(checkpoint=str(checkpoint_path), steps=steps, refine=refine)
-    gen.prepare(hand, obj)
-    gen.generate(hand, obj, batch, seed=0)  # warm-up
-    cpu: list[float] = []
-
-    def go():
-        t = time.process_time()
-        out = gen.generate(hand, obj, batch, seed=1)
-        cpu.append(time.process_time() - t)
-        return out
-
-    benchmark.group = f"graspgraphnet generate, batch {batch}"
-    rounds = 10 if batch == 1 else 3
-    out = benchmark.pedantic(go, rounds=rounds, iterations=1)
-    assert out.q.shape == (batch, hand.dof)
+    bench_generation(benchmark, gen, hand, obj, batch, rounds=10 if batch == 1 else 3,
+                     group="graspgraphnet generate")
     if benchmark.stats is not None:
-        benchmark.extra_info.update(
-            hand="allegro", K=steps, refine=refine, batch=batch,
-            ms_per_grasp=round(benchmark.stats.stats.median * 1000 / batch, 3),
-            cpu_ms_per_grasp=round(sorted(cpu)[len(cpu) // 2] * 1000 / batch, 3))
+        benchmark.extra_info.update(hand="allegro", K=steps, refine=refine)
 
 
 @pytest.mark.parametrize("bf16", [False, True], ids=["fp32", "bf16"])
