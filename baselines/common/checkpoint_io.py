@@ -57,3 +57,13 @@ def export_without_training_state(doc: dict[str, Any], dst: Path) -> Path:
     ``model.pt``, ``best.pt`` and a shipped checkpoint hold."""
     doc = {k: v for k, v in doc.items() if k != "training_state"}
     return save_doc(dst, doc)
+
+
+def checkpoint_or_shipped(checkpoint: str | Path | None, shipped: Path, missing_message: str) -> Path | str:
+    """The checkpoint a generator was given, else the one shipped with the package; an empty
+    option with the shipped file missing (an incomplete install) is ``missing_message``."""
+    if checkpoint is not None and str(checkpoint).strip():
+        return checkpoint
+    if not shipped.is_file():
+        raise GGNError(missing_message)
+    return shipped

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common.checkpoint_io import checkpoint_or_shipped
 from baselines.common.ik import IKConfig, PositionIK
 from baselines.common.kabsch import per_link_kabsch
 from baselines.common.multilateration import multilaterate
@@ -89,10 +90,7 @@ class DROGraspGenerator(GeneratorBase):
 
     def __init__(self, checkpoint: str | None = None, ik_iters: int = 64, batch: int = 25,
                  threads: int = 1) -> None:
-        if checkpoint is None or str(checkpoint).strip() == "":
-            if not DEFAULT_CHECKPOINT.is_file():
-                raise GGNError(NO_CHECKPOINT)
-            checkpoint = DEFAULT_CHECKPOINT
+        checkpoint = checkpoint_or_shipped(checkpoint, DEFAULT_CHECKPOINT, NO_CHECKPOINT)
         if int(ik_iters) < 1 or int(batch) < 1:
             raise GGNError(f"dro_grasp: ik_iters and batch must be >= 1, got {ik_iters} and {batch}")
         self.ik_iters, self.batch, self.threads = int(ik_iters), int(batch), int(threads)

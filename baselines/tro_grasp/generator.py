@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common.checkpoint_io import checkpoint_or_shipped
 from baselines.common.lm_ik import LMConfig, LMPositionIK
 from baselines.common.pointcloud import fps
 from baselines.tro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
@@ -96,10 +97,7 @@ class TROGraspGenerator(GeneratorBase):
 
     def __init__(self, checkpoint: str | None = None, mode: str = "unconditioned", batch: int = 100,
                  ik_iters: int = 64, threads: int = 1) -> None:
-        if checkpoint is None or str(checkpoint).strip() == "":
-            if not DEFAULT_CHECKPOINT.is_file():
-                raise GGNError(NO_CHECKPOINT)
-            checkpoint = DEFAULT_CHECKPOINT
+        checkpoint = checkpoint_or_shipped(checkpoint, DEFAULT_CHECKPOINT, NO_CHECKPOINT)
         if mode not in MODES:
             raise GGNError(f"tro_grasp: mode {mode!r}: choose one of {', '.join(MODES)}")
         if int(batch) < 1 or int(ik_iters) < 1:
