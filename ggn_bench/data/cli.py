@@ -182,6 +182,22 @@ def merge_command(
                   f"{s.pairs_present} already there")
 
 
+@app.command("verify")
+def verify_command(
+    root: Annotated[Path, typer.Argument(help="Dataset folder (e.g. datasets/v3).")],
+) -> None:
+    """Check every shard against the manifest: hash, rows, schema, pair and dataset identity."""
+    from ggn_bench.data.verify import verify_dataset
+
+    report = verify_dataset(root)
+    for problem in report.problems:
+        console.print(f"[red]error[/]: {problem}", soft_wrap=True)
+    if not report.ok:
+        console.print(f"{root}: {len(report.problems)} problems in {report.shards} shards")
+        raise typer.Exit(2)
+    print(f"{root}: {report.shards} shards, {report.rows} grasps, all as the manifest says")
+
+
 @app.command("import-cmap")
 def import_cmap_command(
     path: Annotated[Path, typer.Argument(help="CMapDataset file, e.g. cmap_dataset.pt.")],

@@ -205,6 +205,7 @@ def import_cmap(path: Path, out: Path, hand_source: Path | None = None, toleranc
         else:
             by_robot.setdefault(g.robot, []).append(g)
     ds = GraspDataset(out)
+    files: dict[str, dict] = {}
     objects: dict[str, tuple[str, str, float, np.ndarray]] = {}
     for robot, items in by_robot.items():
         hand = load_hand(ROBOT_NAMES[robot])
@@ -234,11 +235,13 @@ def import_cmap(path: Path, out: Path, hand_source: Path | None = None, toleranc
                 "final_displacement_m": float("nan"), "penetration_mm": float("nan"), "contact_links": -1,
             })
         for name, recs in rows.items():
-            ds.write(hand.name, name, pd.DataFrame.from_records(recs, columns=GRASP_SCHEMA.names))
+            entry = ds.write(hand.name, name, pd.DataFrame.from_records(recs, columns=GRASP_SCHEMA.names))
+            files[ds.relative(hand.name, name)] = entry.to_dict()
             report.written += len(recs)
             report.pairs += 1
     ds.write_manifest({"name": Path(out).name, "kind": "import:cmap", "source_file": str(Path(path).resolve()),
                        "hand_source": str(Path(hand_source).resolve()), "tolerance_m": tolerance_m,
                        "read": report.read, "written": report.written,
-                       "rejected_fk": dict(report.rejected_fk), "unknown_robot": dict(report.unknown_robot)})
+                       "rejected_fk": dict(report.rejected_fk), "unknown_robot": dict(report.unknown_robot),
+                       "files": dict(sorted(files.items()))})
     return report

@@ -10,6 +10,7 @@ written too (with the grasps it has, possibly none) so that a resume does not re
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -87,14 +88,41 @@ def config_identity(config: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in config.items() if k not in QUANTITY_KEYS}
 
 
+# What else decides a pair's grasps besides the config (synth.py): a dataset is one value of each
+IDENTITY_FIELDS = ("seed", "object_preset", "hand_source")
+
+
+def dataset_identity(manifest: dict[str, Any]) -> str:
+    """A short hash of what decides every grasp of a synthesized dataset: the config without
+    quantities, the seed, the object preset and the hand source. Shards that share it merge
+    into exactly the set one run would have made; each shard file records it (format.IDENTITY_KEY)."""
+    doc = {"config": config_identity(manifest.get("config") or {}),
+           **{k: manifest.get(k, "fast" if k == "object_preset" else None) for k in IDENTITY_FIELDS}}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def identity_difference(a: dict[str, Any], b: dict[str, Any]) -> str | None:
+    """The first of config, seed, object preset and hand source that differs between two
+    synthesis manifests, as words for an error message (None: the same identity)."""
+    if config_identity(a.get("config") or {}) != config_identity(b.get("config") or {}):
+        return "another synthesis config"
+    for key in IDENTITY_FIELDS:
+        va, vb = (m.get(key, "fast" if key == "object_preset" else None) for m in (a, b))
+        if va != vb:
+            return f"another {key.replace('_', ' ')} ({vb!r}, not {va!r})"
+    return None
+
+
 def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
     old = ds.manifest()
     config = json.loads(json.dumps(job.config.to_dict()))  # as it reads back (tuples -> lists)
+    new = {"config": config, "seed": job.seed, "object_preset": job.object_preset,
+           "hand_source": str(job.hand_source) if job.hand_source else None}
     # read the old config through SynthConfig, so that a field added later at its default matches
-    if old.get("config") and config_identity(old["config"]) != config_identity(config):
-        raise GGNError(f"{ds.manifest_path}: this dataset was made with another synthesis config; "
+    if old.get("config") and (why := identity_difference(old, new)):
+        raise GGNError(f"{ds.manifest_path}: this dataset was made with {why} than asked for now; "
                        "use a new --out folder (or delete it) to change settings")
-    return {
+    info = {
         "name": job.out.name,
         "kind": "synth",
         "config": config,
@@ -107,7 +135,10 @@ def _manifest_info(job: SynthJob, ds: GraspDataset) -> dict[str, Any]:
         "git_commit": git_commit(),
         "created": old.get("created") or datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "pairs": dict(old.get("pairs", {})),
+        "files": dict(old.get("files", {})),
     }
+    info["identity"] = dataset_identity(info)
+    return info
 
 
 def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None) -> SynthSummary:
@@ -128,10 +159,11 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
 
     def finish(hand: str, obj: str, fut: Future) -> None:
         rows, report = fut.result()
-        ds.write(hand, obj, rows)
+        entry = ds.write(hand, obj, rows, info["identity"])
         summary.reports.append(report)
         info["pairs"][f"{hand}/{obj}"] = dataclasses.asdict(report)
-        ds.write_manifest(info)
+        info["files"][ds.relative(hand, obj)] = entry.to_dict()
+        ds.write_manifest(info)  # after the file: a shard in the manifest is always complete
         emit({"event": "pair", **dataclasses.asdict(report)})
 
     src = str(job.hand_source) if job.hand_source else None

@@ -19,6 +19,16 @@ def _clean(v: Any) -> Any:
     return None if isinstance(v, float) and math.isnan(v) else v
 
 
+def pair_status(report: dict[str, Any], grasps: int) -> str | None:
+    """``complete`` (reached its target), ``hopeless`` (gave up with no grasp: its hand cannot hold
+    it under the recipe), ``exhausted`` (ran out of rounds short of the target) or None (no report)."""
+    if not report:
+        return None
+    if grasps >= report.get("wanted", 0):
+        return "complete"
+    return "hopeless" if grasps == 0 else "exhausted"
+
+
 def dataset_stats(root: Path) -> dict[str, Any]:
     """``{"grasps", "hands": [...], "pairs": [...]}``; pass rates come from a synthesis manifest."""
     ds = GraspDataset(root)
@@ -32,6 +42,8 @@ def dataset_stats(root: Path) -> dict[str, Any]:
         judged = rep.get("filtered", 0) + rep.get("simulated", 0)
         r["pass_rate_pct"] = 100.0 * rep["validated"] / judged if judged else None
         r["candidates"] = rep.get("candidates")
+        r["wanted"] = rep.get("wanted")
+        r["status"] = pair_status(rep, r["grasps"])
         rows.append({k: _clean(v) for k, v in r.items()})
     # pairs that ran out of rounds with no grasp have an empty file: list them from the manifest
     seen = {f"{r['hand']}/{r['object']}" for r in rows}
@@ -41,7 +53,8 @@ def dataset_stats(root: Path) -> dict[str, Any]:
             rows.append({"hand": rep["hand"], "object": rep["object"], "grasps": 0, "source": "synth",
                          "sim_success_pct": None, "penetration_mm_mean": None, "penetration_mm_max": None,
                          "pass_rate_pct": 100.0 * rep["validated"] / judged if judged else None,
-                         "candidates": rep.get("candidates")})
+                         "candidates": rep.get("candidates"), "wanted": rep.get("wanted"),
+                         "status": "hopeless"})
     hands = []
     for hand in sorted({r["hand"] for r in rows}):
         sel = [r for r in rows if r["hand"] == hand]
@@ -53,6 +66,7 @@ def dataset_stats(root: Path) -> dict[str, Any]:
         judged = sum(p.get("filtered", 0) + p.get("simulated", 0) for p in reps)
         hands.append({
             "hand": hand, "objects": len(sel), "grasps": total,
+            **{f"pairs_{s}": sum(r["status"] == s for r in sel) for s in ("complete", "exhausted", "hopeless")},
             "per_object_min": n[0], "per_object_median": float(statistics.median(n)),
             "per_object_max": n[-1],
             # of the stored grasps: 100 for a synthesized set, null for unvalidated imports

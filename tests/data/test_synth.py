@@ -186,7 +186,7 @@ def test_shards_with_another_config_are_refused(synth_set, tmp_path):
     out, _ = synth_set
     run_synthesis(SynthJob(hands=(HAND,), objects=("proc40/sphere_medium",), out=tmp_path / "b",
                            config=dataclasses.replace(CFG, batch=16)))
-    with pytest.raises(GGNError, match="another synthesis config or seed"):
+    with pytest.raises(GGNError, match="another synthesis config"):
         merge_datasets([out, tmp_path / "b"], tmp_path / "merged")
 
 

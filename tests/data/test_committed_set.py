@@ -1,0 +1,42 @@
+"""The training set committed in datasets/v3: every shard as its manifest says, and the committed
+statistics are what the committed shards give (so a fresh clone reproduces them)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ggn_bench.data.summary import dataset_stats
+from ggn_bench.data.verify import verify_dataset
+
+ROOT = Path(__file__).resolve().parents[2]
+SET = ROOT / "datasets" / "v3"
+STATS = ROOT / "results" / "training-set" / "v3" / "stats.json"
+
+pytestmark = pytest.mark.skipif(not (SET / "manifest.json").is_file(), reason=f"{SET} is not in this checkout")
+
+
+def test_the_committed_set_verifies():
+    report = verify_dataset(SET)
+    assert report.ok, "\n".join(map(str, report.problems))
+    assert report.shards > 0 and report.rows > 0
+
+
+def _close(a, b) -> bool:
+    """Equal, floats to 1e-9 (the pooled diversity may round differently on another BLAS)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return isinstance(a, int | float) and isinstance(b, int | float) and a == pytest.approx(b, rel=1e-9)
+    return a == b
+
+
+def test_the_committed_stats_are_those_of_the_committed_set():
+    want = json.loads(STATS.read_text())
+    got = json.loads(json.dumps(dataset_stats(SET)))
+    want.pop("root"), got.pop("root")
+    assert _close(got, want), "results/training-set/v3/stats.json is stale: ggn-bench data stats datasets/v3 --json"
