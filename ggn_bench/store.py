@@ -62,6 +62,8 @@ TRIAL_SCHEMA = pa.schema(
         ("sim_seconds", pa.float64()),
         ("failure", pa.string()),  # null when the trial ran; else why it could not (generator error, NaN, ...)
         ("sim_backend", pa.string()),  # SIM_BACKENDS; chunks written before it existed read as "sapien"
+        # the exact early exit ended the trial after this many simulator steps (null: every step ran)
+        ("stopped_at_step", pa.int64()),
     ]
 )
 

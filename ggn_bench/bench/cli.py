@@ -72,6 +72,7 @@ def run_command(
     executor: Annotated[str, typer.Option("--executor", help="Where the simulation jobs run: 'process' (worker processes here) or 'ray' (Ray tasks; pip install -e '.[ray]').")] = "process",
     ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
     sim_backend: Annotated[str, typer.Option("--sim-backend", help="Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' (ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md).")] = "sapien",
+    early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help="Stop a trial once its failure is certain (the same outcome as the full simulation; docs/reproducibility.md); --no-early-exit simulates every step.")] = True,
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.generators.registry import create_generator
@@ -81,7 +82,7 @@ def run_command(
     cfg = RunConfig(
         method=method, hands=tuple(hand_names(hand)), objects=tuple(resolve_object_set(objects)),
         grasps=grasps, seed=seed, workers=workers, out=out, options=parse_options(opt or []),
-        protocol=Protocol(max_penetration_mm=max_penetration), hand_source=hand_source,
+        protocol=Protocol(max_penetration_mm=max_penetration, early_exit=early_exit), hand_source=hand_source,
         object_preset=preset, object_scale=scale, time_limit_s=time_limit,
         executor=executor, ray_address=ray_address, sim_backend=sim_backend,
     )

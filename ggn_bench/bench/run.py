@@ -261,6 +261,7 @@ def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: fl
             "sim_seconds": s["sim_seconds"] if s else nan,
             "failure": reasons[i] if reasons[i] is not None else (s.get("failure") if s else None),
             "sim_backend": cfg.sim_backend,
+            "stopped_at_step": s.get("stopped_at_step") if s else None,
         })
     return pd.DataFrame.from_records(records, columns=TRIAL_SCHEMA.names)
 

@@ -77,6 +77,8 @@ def _pair_job(hand_name: str, obj_name: str, cfg: SynthConfig, seed: int, hand_s
 # How many grasps a pair wants is not how they are made: one dataset may hold 100 per pair on
 # some objects and 30 on others (each pair's report records its own ``wanted``).
 QUANTITY_KEYS = ("per_object", "max_rounds")
+# Protocol fields that decide how a trial is run, never its outcome (sim/early_exit.py)
+EXECUTION_KEYS = ("early_exit",)
 
 
 def config_identity(config: dict[str, Any]) -> dict[str, Any]:
@@ -85,7 +87,10 @@ def config_identity(config: dict[str, Any]) -> dict[str, Any]:
         config = json.loads(json.dumps(SynthConfig.from_dict(config).to_dict()))
     except TypeError:  # a field this version does not know: certainly another config
         pass
-    return {k: v for k, v in config.items() if k not in QUANTITY_KEYS}
+    out = {k: v for k, v in config.items() if k not in QUANTITY_KEYS}
+    if isinstance(out.get("protocol"), dict):  # the exact early exit changes no stored grasp: only
+        out["protocol"] = {k: v for k, v in out["protocol"].items() if k not in EXECUTION_KEYS}  # successes are kept
+    return out
 
 
 # What else decides a pair's grasps besides the config (synth.py): a dataset is one value of each

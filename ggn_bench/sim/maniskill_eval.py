@@ -23,6 +23,9 @@ What ManiSkill3 makes different, and how it is handled (measured in ``docs/manis
   than ``ESCAPE_M`` (checked every ``ESCAPE_CHECK`` control steps) from where it started (during the squeeze) or from where the squeeze left it
   (during the pushes) is stopped and parked there: the trial fails, and its row keeps the
   distance reached (>= ``ESCAPE_M``), not the final one. The same rule runs on CPU, so CI tests it.
+* **The exact early exit** (``Protocol.early_exit``, ``sim/early_exit.py``) is not used here:
+  the environments of a batch step together, so stopping one saves nothing until all are done,
+  and the escape rule above already parks lost objects. Every step runs; outcomes are the same.
 * **Contact links.** On CPU counted as ``sapien_eval`` does (links with a contact point closer
   than 1 mm); on GPU there is no contact list: links whose pairwise contact force with the object
   is non-zero. The count is recorded, never part of success.

@@ -64,6 +64,11 @@ class Protocol:
     # joints (x, y, z, then intrinsic X, Y, Z rotations) holding the grasp pose, so the palm
     # yields a little under load (stiffness/damping as every drive, no force limit).
     root: str = "fixed"
+    # Stop a trial once its failure is certain (sim/early_exit.py: no hand link can reach the
+    # object again, and its free flight ends beyond the threshold): the outcome is that of the
+    # full simulation by construction; the stopped trial's displacements are the closed form's.
+    # Runs made before it ran every step (LEGACY); ``--no-early-exit`` does so too.
+    early_exit: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -91,7 +96,9 @@ class Protocol:
 
 
 # Fields added after runs were recorded, with the behaviour those runs had: an effort of 0
-# stayed 0, and an invalid inertia went to the simulator as written (SAPIEN asserted).
-LEGACY: dict[str, Any] = {"zero_effort_nm": None, "invalid_inertia": "urdf", "link_density": 1000.0, "root": "fixed"}
+# stayed 0, an invalid inertia went to the simulator as written (SAPIEN asserted), and every
+# trial ran all its steps.
+LEGACY: dict[str, Any] = {"zero_effort_nm": None, "invalid_inertia": "urdf", "link_density": 1000.0, "root": "fixed",
+                          "early_exit": False}
 ROOT_MODES = ("fixed", "virtual_joints")
 INERTIA_POLICIES = ("geometry", "error", "urdf")

@@ -27,6 +27,13 @@ import trimesh
 from ggn_bench.contact.penetration import part_planes, penetration_depth
 from ggn_bench.contact.squeeze import squeeze_targets
 from ggn_bench.hands.model import HandModel
+from ggn_bench.sim.early_exit import (
+    CHECK_EVERY,
+    ExitDecision,
+    ExitRule,
+    ReachSpheres,
+    reach_spheres,
+)
 from ggn_bench.sim.hand_physics import (
     drive_force_limits,
     inertia_problems,
@@ -59,6 +66,9 @@ class TrialResult:
     contact_links: int
     sim_seconds: float
     failure: str | None = None  # the simulator refused the trial (the row records why)
+    # the exact early exit (sim/early_exit.py) stopped the trial after this many simulator steps,
+    # its failure certain; the displacements are then the closed form's (None: simulated in full)
+    stopped_at_step: int | None = None
 
 
 class SimulatorError(RuntimeError):
@@ -125,6 +135,7 @@ class GraspEvaluator:
         self._planes = part_planes(list(obj.convex_parts))
         self._efforts = drive_force_limits(hand, self.protocol)
         self._hand_builder = None  # parsed on the first trial, then reused for every scene
+        self._reach: ReachSpheres | None = None  # of the first articulation built (root frame)
 
     # ---- scene -----------------------------------------------------------------------------
     def _build_scene(self, root_T: np.ndarray):
@@ -176,6 +187,28 @@ class GraspEvaluator:
         """The object is farther than ``distance_m`` from ``origin`` (a NaN pose is too)."""
         away = np.asarray(body.entity.pose.p, dtype=np.float64) - origin
         return not float(np.linalg.norm(away)) <= distance_m
+
+    def _exit_rule(self, robot, body, root_T: np.ndarray) -> ExitRule | None:
+        """The trial's exact early exit, or None where its argument does not hold (docs/reproducibility.md)."""
+        p = self.protocol
+        if not p.early_exit or p.root != "fixed" or p.gravity != 0.0 or float(body.linear_damping) != 0.0:
+            return None
+        if self._reach is None:
+            self._reach = reach_spheres(robot)
+        com_local = np.asarray(body.cmass_local_pose.p, dtype=np.float64)
+        radius = max(float(np.linalg.norm(v.astype(np.float64) - com_local, axis=1).max()) for v in self._parts)
+        offset = max(float(s.contact_offset) for s in body.get_collision_shapes())
+        return ExitRule(p, self._reach, root_T, radius, offset, com_local, float(body.sleep_threshold))
+
+    @staticmethod
+    def _exit_check(rule: ExitRule, body, step: int, start: np.ndarray,
+                    after_squeeze: np.ndarray | None) -> ExitDecision | None:
+        pose = body.entity.pose
+        if not rule.maybe_free(step, np.asarray(pose.p, dtype=np.float64)):
+            return None
+        T = np.asarray(pose.to_transformation_matrix(), dtype=np.float64)
+        com = T[:3, :3] @ rule.com_local + T[:3, 3]
+        return rule.check(step, com, np.asarray(body.linear_velocity, dtype=np.float64), T[:3, :3], start, after_squeeze)
 
     def _contact_links(self, scene, body) -> int:
         links = set()
@@ -238,32 +271,48 @@ class GraspEvaluator:
             held = virtual_joint_values(root_T)
             start_q, target_q = {**start_q, **held}, {**target_q, **held}
         self._drive(robot, start_q, target_q)
+        rule = self._exit_rule(robot, body, root_T)
         start = np.asarray(body.entity.pose.p, dtype=np.float64)
-        gave_up = False
-        for step in range(p.squeeze_steps * p.substeps):
+        gave_up, stop = False, None
+        squeeze_n = p.squeeze_steps * p.substeps
+        for step in range(squeeze_n):
             scene.step()
             if give_up_beyond_m is not None and step % GIVE_UP_CHECK == GIVE_UP_CHECK - 1:
                 gave_up = self._beyond(body, start, give_up_beyond_m)  # thrown out by the closing fingers
                 if gave_up:
                     break
+            if rule is not None and (step + 1) % CHECK_EVERY == 0:
+                stop = self._exit_check(rule, body, step + 1, start, None)
+                if stop is not None:
+                    break
+        if stop is not None:
+            return self._stopped(stop, pen, t0)
         after_squeeze = np.asarray(body.entity.pose.p, dtype=np.float64)
         contacts = self._contact_links(scene, body)
         if give_up_beyond_m is not None and contacts == 0:
             gave_up = True  # nothing holds the object: the first push carries it away
         force = p.force_per_mass * body.mass
+        done = squeeze_n
         for direction in p.push_directions if not gave_up else ():
             f = (force * np.asarray(direction, dtype=np.float32)).astype(np.float32)
             for step in range(p.push_steps * p.substeps):
                 body.add_force_torque(f, np.zeros(3, dtype=np.float32))
                 scene.step()
+                done += 1
                 if give_up_beyond_m is not None and step % GIVE_UP_CHECK == GIVE_UP_CHECK - 1:
                     gave_up = self._beyond(body, after_squeeze, give_up_beyond_m)
                     if gave_up:
                         break
-            if gave_up:
+                if rule is not None and done % CHECK_EVERY == 0:
+                    stop = self._exit_check(rule, body, done, start, after_squeeze)
+                    if stop is not None:
+                        break
+            if gave_up or stop is not None:
                 break
-        end = np.asarray(body.entity.pose.p, dtype=np.float64)
         squeeze = float(np.linalg.norm(after_squeeze - start))
+        if stop is not None:
+            return self._stopped(stop, pen, t0, squeeze, contacts)
+        end = np.asarray(body.entity.pose.p, dtype=np.float64)
         final = float(np.linalg.norm(end - after_squeeze)) or squeeze  # given up in the squeeze: how far it went
         ok = bool(np.isfinite(final) and final <= p.threshold_m and not gave_up)
         if p.max_penetration_mm is not None:
@@ -276,6 +325,16 @@ class GraspEvaluator:
             contact_links=contacts,
             sim_seconds=time.perf_counter() - t0,
         )
+
+    @staticmethod
+    def _stopped(stop: ExitDecision, pen: float, t0: float, squeeze: float | None = None,
+                 contacts: int = 0) -> TrialResult:
+        """A trial the exact exit ended: a failure, with the closed form's displacements (stopped in
+        the squeeze, no link could touch the object: no contacts after it)."""
+        return TrialResult(success=False, final_displacement_m=stop.final_displacement_m,
+                           squeeze_displacement_m=stop.squeeze_displacement_m if squeeze is None else squeeze,
+                           penetration_mm=float(pen), contact_links=contacts,
+                           sim_seconds=time.perf_counter() - t0, stopped_at_step=stop.step)
 
 
 def failed_trial(reason: str) -> TrialResult:

@@ -66,7 +66,7 @@ def test_agrees_with_the_sapien_evaluator_on_a_small_reference_set():
         hand = load_hand(hand_name)
         for obj in shapes():
             q, roots = grasps(hand, obj)
-            a = GraspEvaluator(hand, obj).run(q, roots)
+            a = GraspEvaluator(hand, obj, Protocol(early_exit=False)).run(q, roots)  # the physics alone
             b = ManiSkillEvaluator(hand, obj).run(q, roots)
             trials += [PairedTrial("heuristic", hand_name, obj.name, i, x.success, x.final_displacement_m,
                                    y.success, y.final_displacement_m) for i, (x, y) in enumerate(zip(a, b, strict=True))]

@@ -191,7 +191,7 @@ def test_giving_up_on_a_lost_object_changes_no_success(monkeypatch):
     palms = np.stack([held, side_palm(0.2 + radius)])  # the second touches nothing: the pushes carry it off
     qs = np.stack([q_held, hand.open_q])
     roots = hand.root_pose_from_palm(torch.as_tensor(palms)).numpy()
-    ev = GraspEvaluator(hand, obj)
+    ev = GraspEvaluator(hand, obj, Protocol(early_exit=False))  # synthesis' heuristic alone
     p = ev.protocol
     squeeze_steps, all_steps = p.squeeze_steps * p.substeps, (p.squeeze_steps + 6 * p.push_steps) * p.substeps
 
