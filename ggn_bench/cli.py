@@ -2,9 +2,8 @@
 
 Each command group lives next to the code it drives (``ggn_bench/<area>/cli.py`` exposes a
 ``typer.Typer`` called ``app``) and is mounted here by name, so adding a group is one line.
-Plug-in trainers (baselines, third parties) join the ``train`` group through the
-``ggn_bench.trainers`` entry-point group (name -> a typer command function), loaded only when
-that group is built.
+The ``train`` group (``ggn_bench/training/cli.py``) gathers its trainers (GraspGraphNet, the
+baselines, third parties) through the ``ggn_bench.trainers`` entry points when it is built.
 """
 
 from __future__ import annotations
@@ -24,11 +23,8 @@ COMMAND_GROUPS: dict[str, str] = {
     "hands": "ggn_bench.hands.cli",
     "objects": "ggn_bench.objects.cli",
     "data": "ggn_bench.data.cli",
-    "train": "ggn_bench.graspgraphnet.cli",
+    "train": "ggn_bench.training.cli",
 }
-
-# entry points whose functions become commands of the ``train`` group (next to graspgraphnet)
-TRAINER_ENTRY_POINT_GROUP = "ggn_bench.trainers"
 
 # top-level command name -> "module:function"
 COMMANDS: dict[str, str] = {
@@ -61,10 +57,7 @@ def build_app(only: str | None = None) -> typer.Typer:
     )
     for name, module in COMMAND_GROUPS.items():
         if only in (None, name):
-            group = importlib.import_module(module).app
-            if name == "train":
-                mount_trainers(group)
-            app.add_typer(group, name=name)
+            app.add_typer(importlib.import_module(module).app, name=name)
     for name, target in COMMANDS.items():
         if only in (None, name):
             module, _, function = target.partition(":")
@@ -86,34 +79,6 @@ def mount_page(report_cli) -> None:
         return write(df, metas, request)
 
     report_cli.PAGE_WRITERS["html"] = write_page
-
-
-def mount_trainers(group: typer.Typer) -> None:
-    """Add every ``ggn_bench.trainers`` entry point to ``group`` as a command of its name (once;
-    a name the group already has is kept). A plug-in that fails to import becomes a command that
-    says so when run, rather than breaking the whole command line."""
-    from importlib.metadata import entry_points
-
-    have = {c.name for c in group.registered_commands}
-    for ep in sorted(entry_points(group=TRAINER_ENTRY_POINT_GROUP), key=lambda e: e.name):
-        if ep.name in have:
-            continue
-        try:
-            command = ep.load()
-        except (ImportError, AttributeError) as exc:
-            command = _broken_trainer(ep.name, ep.value, exc)
-        group.command(ep.name)(command)
-        have.add(ep.name)
-
-
-def _broken_trainer(name: str, target: str, exc: Exception):
-    message = f"trainer '{name}': cannot import {target} ({exc})"
-
-    def broken() -> None:
-        raise GGNError(message)
-
-    broken.__doc__ = f"(unavailable: cannot import {target})"
-    return broken
 
 
 def __getattr__(name: str) -> typer.Typer:

@@ -31,13 +31,22 @@ FORBIDDEN: dict[str, set[str]] = {
     "report": {"hands.model", "hands.registry", "objects", "contact", "sim", "generators", "data", "graspgraphnet",
                "bench", "render"},
     "render": {"sim", "generators.registry", "data", "graspgraphnet", "bench"},
+    # the training kit: the loop, checkpoint files, the log, the shared options; every learned
+    # method uses it, so it knows none of them (nor the runner, the simulator or the report)
+    "training": {"contact", "sim", "generators", "data", "graspgraphnet", "bench", "report", "render"},
 }
+# nothing but the learned methods (and the CLI root) uses the training kit
+for _area in ("hands", "objects", "contact", "sim", "generators", "data", "bench", "report", "render"):
+    FORBIDDEN[_area].add("training")
 # the HTML page (report --format html) is downstream of report and render: only the CLI root imports it
 for _upstream in FORBIDDEN.values():
     _upstream.add("page")
 FORBIDDEN["page"] = {"sim", "generators.registry", "data", "graspgraphnet", "bench"}
 # what data may use of bench: its public executor and provenance, never the run grid itself
 DATA_MAY_USE_OF_BENCH = {"bench.grid", "bench.provenance"}
+# what training may use of data: the training set (grasps per hand and object), nothing else
+TRAINING_MAY_USE_OF_DATA = {"data.training_set"}
+MAY_USE = {"data": DATA_MAY_USE_OF_BENCH, "training": TRAINING_MAY_USE_OF_DATA}
 THIRD_PARTY_FORBIDDEN = {"report": {"torch", "sapien", "trimesh", "coacd", "yourdfpy"}}
 
 
@@ -65,8 +74,10 @@ def violations() -> list[str]:
         for name in sorted(imports_of(path)):
             inner = name.removeprefix("ggn_bench.") if name.startswith("ggn_bench.") else None
             if inner is not None:
+                allowed = MAY_USE.get(area, set())
                 for bad in FORBIDDEN.get(area, ()):
-                    if inner == bad or inner.startswith(bad + "."):
+                    if (inner == bad or inner.startswith(bad + ".")) and not any(
+                            inner == ok or inner.startswith(ok + ".") for ok in allowed):
                         found.append(f"{path.relative_to(PACKAGE.parent)}: {area} imports {name}")
                 if area == "data" and inner.split(".")[0] == "bench" and not any(
                         inner == ok or inner.startswith(ok + ".") for ok in DATA_MAY_USE_OF_BENCH):
@@ -98,6 +109,48 @@ def baseline_violations() -> list[str]:
 
 def test_no_forbidden_import() -> None:
     assert violations() == []
+
+
+def module_name(path: Path, root: Path) -> str:
+    rel = path.relative_to(root.parent).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def import_cycles(root: Path) -> list[list[str]]:
+    """The import cycles among the modules below ``root`` (lazy imports count: they still run)."""
+    modules = {module_name(p, root): p for p in sorted(root.rglob("*.py"))}
+    graph = {m: sorted({n if n in modules else n.rpartition(".")[0] for n in imports_of(p)} & set(modules) - {m})
+             for m, p in modules.items()}
+    cycles, state = [], dict.fromkeys(graph, 0)  # 0 unseen, 1 on the path, 2 done
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for n in graph[m]:
+            if state[n] == 1:
+                cycles.append(path[path.index(n):] + [n])
+            elif state[n] == 0:
+                visit(n, path + [n])
+        state[m] = 2
+
+    for m in graph:
+        if state[m] == 0:
+            visit(m, [m])
+    return cycles
+
+
+def test_no_import_cycle_within_baselines() -> None:
+    """A method's cli, train and config modules import one way (cli -> train -> config)."""
+    assert import_cycles(BASELINES) == []
+
+
+def test_the_cycle_check_sees_a_cycle(tmp_path: Path) -> None:
+    pkg = tmp_path / "baselines" / "m"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "cli.py").write_text("from baselines.m.train import Trainer\n")
+    (pkg / "train.py").write_text("def f():\n    from baselines.m.cli import Config\n")
+    assert import_cycles(tmp_path / "baselines") == [["baselines.m.cli", "baselines.m.train", "baselines.m.cli"]]
 
 
 def test_the_checker_sees_a_lazy_forbidden_import(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

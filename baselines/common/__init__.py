@@ -1,8 +1,9 @@
 """What the baselines share (docs/baselines.md section 4): the link-attached robot point cloud,
 FPS and kNN, closed-form multilateration, (per-link) Kabsch, a batched position IK with a free
-root, basis point sets (``bps``) and a Levenberg-Marquardt position IK (``lm_ik``) for TRO-Grasp,
-and for the three trainers the checkpoint file I/O (``checkpoint_io``) and the training log
-(``train_log``). Torch, batched, deterministic; each module cites the upstream code it follows."""
+root, basis point sets (``bps``) and a Levenberg-Marquardt position IK (``lm_ik``) for TRO-Grasp.
+Torch, batched, deterministic; each module cites the upstream code it follows. What their trainers
+share (the loop, checkpoint files, the log) is the training kit of every learned method,
+:mod:`ggn_bench.training`."""
 
 from baselines.common.bps import bps_basis, bps_dists
 from baselines.common.ik import IKConfig, IKResult, PositionIK, solve_ik

@@ -22,7 +22,7 @@ _EXPORTS = {
     "infonce_loss": "losses", "pretrain_loss": "losses", "training_losses": "losses",
     "DROGraspNet": "network", "build_model": "network", "count_parameters": "network",
     "load_upstream_encoder_state_dict": "upstream", "load_upstream_state_dict": "upstream",
-    "DROGraspGenerator": "generator", "DROTrainer": "train", "DROTrainConfig": "cli",
+    "DROGraspGenerator": "generator", "DROTrainer": "train", "DROTrainConfig": "config",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -17,14 +17,18 @@ Upstream sources (zhenyuwei2003/DRO-Grasp @6699d73, read via docs/baselines.md s
 
 ``DROConfig()`` is the upstream size.  ``cpu_budget()`` shrinks it for a 2-core CPU; every field it
 changes is listed, with the reason, in its ``deviations`` tuple, so a run's provenance says what
-was not upstream.
+was not upstream.  ``DROTrainConfig`` is one training run's settings (``ggn-bench train dro_grasp``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
+
+from ggn_bench.errors import GGNError
+from ggn_bench.training.config import RESUME_FREE, RunConfig
 
 
 @dataclass(frozen=True)
@@ -159,3 +163,47 @@ def cpu_budget() -> DROConfig:
         "kernel_chunk 128 -> 192: memory only, numerically identical",
     )
     return DROConfig(name="cpu_budget", deviations=reasons, **changes)
+
+
+BUDGETS: dict[str, Callable[[], DROConfig]] = {"cpu": cpu_budget, "full": full}
+UPSTREAM_BATCH, UPSTREAM_GPUS = 8, 8
+
+
+@dataclass(frozen=True)
+class DROTrainConfig(RunConfig):
+    """One training run (the network's sizes come from ``budget``)."""
+
+    out: str = "runs/dro_grasp"
+    checkpoint_every: int = 100
+    steps: int = 10000  # stage-2 optimiser steps
+    budget: str = "cpu"  # cpu (cpu_budget()) or full (upstream sizes)
+    batch: int | None = None  # samples per step; None: the budget's batch_size (upstream 8)
+    pretrain_steps: int = 0  # stage-1 contrastive steps before stage 2 (0: skipped)
+    val_batches: int = 4  # held-out batches per validation
+
+    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"steps"}
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.steps < 0 or self.pretrain_steps < 0 or (self.batch is not None and self.batch < 1):
+            raise GGNError("--steps and --pretrain-steps must be >= 0 and --batch >= 1")
+
+    def model_config(self, base: DROConfig | None = None) -> DROConfig:
+        """The budget's DROConfig (or ``base``) for this run, every departure from upstream listed."""
+        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.pretrain_steps, self.seed)
+
+
+def adapt_config(base: DROConfig, batch: int | None, pretrain_steps: int, seed: int) -> DROConfig:
+    """``base`` with the run's batch, seed and pretraining switch, and their deviations."""
+    b = base.batch_size if batch is None else int(batch)
+    devs = list(base.deviations)
+    devs.append(f"one process, effective batch {b} (upstream {UPSTREAM_BATCH} per GPU x {UPSTREAM_GPUS} GPUs "
+                f"= {UPSTREAM_BATCH * UPSTREAM_GPUS}); a run is a number of steps, not 200 epochs")
+    if pretrain_steps > 0:
+        devs.append(f"stage-1 pretraining: {pretrain_steps} steps of batch {base.pretrain_batch_size} on the "
+                    f"stage-2 training grasps (upstream: 100 epochs, batch 32 x 8 GPUs, on MultiDex)")
+    else:
+        devs.append("stage-1 contrastive pretraining skipped: the robot encoder is trained end to end in "
+                    "stage 2 (detach_robot_encoder False; upstream pretrains it and detaches its output)")
+    return base.replace(batch_size=b, seed=int(seed), detach_robot_encoder=pretrain_steps > 0,
+                        deviations=tuple(devs))

@@ -38,7 +38,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.common.checkpoint_io import checkpoint_or_shipped
 from baselines.common.ik import IKConfig, PositionIK
 from baselines.common.kabsch import per_link_kabsch
 from baselines.common.multilateration import multilaterate
@@ -51,6 +50,7 @@ from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
 from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands.model import HandModel
+from ggn_bench.training.checkpoint_io import checkpoint_or_shipped
 
 GENERATOR_VERSION = "1"
 NET_CHUNK = 1  # samples per network call

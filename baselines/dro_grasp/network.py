@@ -47,6 +47,7 @@ from torch.utils.checkpoint import checkpoint
 
 from baselines.common.pointcloud import knn
 from baselines.dro_grasp.config import DROConfig
+from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
 
 LRELU_SLOPE = 0.2  # every DGCNN/CVAE activation (encoder.py:45-72, 183-185)
 
@@ -492,6 +493,3 @@ def build_model(cfg: DROConfig | None = None, seed: int | None = None) -> DROGra
         torch.manual_seed(seed)
         return DROGraspNet(cfg)
 
-
-def count_parameters(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())

@@ -22,7 +22,7 @@ _EXPORTS = {
     "PointNetCVAE": "network", "build_model": "network", "cvae_loss": "losses", "kld_weight": "losses",
     "HandPoints": "contact_map", "contact_values": "contact_map", "particle_search": "search",
     "load_upstream_state_dict": "upstream", "GenDexGraspGenerator": "generator", "GenDexTrainer": "train",
-    "GenDexTrainConfig": "cli",
+    "GenDexTrainConfig": "config",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -21,8 +21,13 @@ its reason, in ``deviations``, which every checkpoint stores.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, ClassVar
+
+from ggn_bench.errors import GGNError
+from ggn_bench.training.config import RESUME_FREE, RunConfig
 
 # Choices the project had to make where upstream is silent or cannot apply; always recorded.
 BASE_DEVIATIONS: tuple[str, ...] = (
@@ -139,3 +144,56 @@ def cpu_budget() -> GenDexConfig:
                "epochs 36 -> 12 (CPU budget, about 6 hours on one core); the KL schedule (x1.5 every 2 "
                "epochs) is unchanged, so the KL weight ends at 0.05 * 1.5^5 = 0.38 instead of 0.05 * 1.5^17 = 49")
     return GenDexConfig(name="cpu_budget", train_points=512, epochs=12, deviations=BASE_DEVIATIONS + reasons)
+
+
+BUDGETS: dict[str, Callable[[], GenDexConfig]] = {"cpu": cpu_budget, "full": upstream}
+
+
+@dataclass(frozen=True)
+class GenDexTrainConfig(RunConfig):
+    """One training run (``ggn-bench train gendexgrasp``; network and recipe from ``budget``)."""
+
+    out: str = "runs/gendexgrasp"
+    seed: int = 42  # upstream's seed (train_cvae.py:48)
+    checkpoint_every: int = 50  # steps between resumable saves
+    budget: str = "cpu"  # cpu (cpu_budget(): fewer epochs) or full (upstream's 36 epochs)
+    epochs: int | None = None  # None: the budget's
+    batch: int | None = None  # None: the budget's (upstream 128)
+    cache_dir: str | None = None  # contact-map cache; None: OUT/cmap_cache
+    max_grasps_per_pair: int | None = None  # smoke tests: the first K grasps of every pair
+
+    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"cache_dir"}
+    budget_aliases: ClassVar[dict[str, str]] = {"upstream": "full"}  # its name before the budgets were one
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if (self.epochs is not None and self.epochs < 1) or (self.batch is not None and self.batch < 1):
+            raise GGNError("--epochs and --batch must be >= 1")
+        if self.max_grasps_per_pair is not None and self.max_grasps_per_pair < 1:
+            raise GGNError("--max-grasps-per-pair must be >= 1")
+
+    @property
+    def cache_path(self) -> Path:
+        return Path(self.cache_dir) if self.cache_dir else Path(self.out) / "cmap_cache"
+
+    def model_config(self, base: GenDexConfig | None = None) -> GenDexConfig:
+        """The budget's GenDexConfig (or ``base``) for this run, every change from upstream recorded."""
+        return adapt_config(base or BUDGETS[self.budget](), self)
+
+
+def adapt_config(base: GenDexConfig, run: GenDexTrainConfig) -> GenDexConfig:
+    """``base`` with the run's epochs, batch and seed, every change from upstream recorded."""
+    up = upstream()
+    epochs = base.epochs if run.epochs is None else int(run.epochs)
+    batch = base.batch_size if run.batch is None else int(run.batch)
+    devs = list(base.deviations)
+    if epochs != base.epochs:  # the budget's own epochs entry no longer applies
+        devs = [d for d in devs if not d.startswith("epochs ")]
+        devs.append(f"epochs {up.epochs} -> {epochs} (set for this run)")
+    if batch != up.batch_size:
+        devs.append(f"batch {up.batch_size} -> {batch} (set for this run)")
+    if run.seed != up.seed:
+        devs.append(f"seed {up.seed} -> {run.seed}")
+    if run.max_grasps_per_pair is not None:
+        devs.append(f"only the first {run.max_grasps_per_pair} grasps of every (hand, object) pair (a smoke run)")
+    return base.replace(epochs=epochs, batch_size=batch, seed=int(run.seed), deviations=tuple(devs))

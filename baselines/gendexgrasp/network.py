@@ -18,6 +18,7 @@ import torch
 from torch import Tensor, nn
 
 from baselines.gendexgrasp.config import GenDexConfig
+from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
 
 
 def _stack(dims: tuple[int, ...]) -> tuple[nn.ModuleList, nn.ModuleList]:
@@ -105,6 +106,3 @@ def build_model(cfg: GenDexConfig, seed: int = 0) -> PointNetCVAE:
         torch.manual_seed(int(seed))
         return PointNetCVAE(cfg)
 
-
-def count_parameters(model: nn.Module) -> int:
-    return sum(p.numel() for p in model.parameters())

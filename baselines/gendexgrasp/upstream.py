@@ -13,6 +13,7 @@ import torch
 from torch import Tensor
 
 from baselines.gendexgrasp.network import PointNetCVAE
+from ggn_bench.training.checkpoint_io import weight_problems
 
 
 def upstream_keys(model: PointNetCVAE) -> list[str]:
@@ -23,17 +24,7 @@ def upstream_keys(model: PointNetCVAE) -> list[str]:
 def load_upstream_state_dict(model: PointNetCVAE, state: dict[str, Tensor]) -> PointNetCVAE:
     """Copy an upstream state dict into ``model``; ValueError naming every mismatch."""
     own = model.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    shapes = [f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own
-              if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
-    problems = []
-    if missing:
-        problems.append(f"missing keys: {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''}")
-    if unexpected:
-        problems.append(f"unexpected keys: {', '.join(unexpected[:6])}{' ...' if len(unexpected) > 6 else ''}")
-    if shapes:
-        problems.append(f"shape mismatches (file vs model): {'; '.join(shapes[:6])}")
+    problems = weight_problems(own, state, noun="keys")
     if problems:
         raise ValueError("; ".join(problems))
     with torch.no_grad():

@@ -23,7 +23,7 @@ _EXPORTS = {
     "TROGraspNet": "network", "build_model": "network", "count_parameters": "network",
     "VQVAE": "vqvae", "training_loss": "diffusion", "sample": "diffusion", "ddim_step": "diffusion",
     "load_upstream_state_dict": "upstream", "load_model": "checkpoint",
-    "TROGraspGenerator": "generator", "TROTrainer": "train", "TROTrainConfig": "cli",
+    "TROGraspGenerator": "generator", "TROTrainer": "train", "TROTrainConfig": "config",
 }
 
 __all__ = sorted(_EXPORTS)

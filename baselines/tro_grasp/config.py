@@ -24,8 +24,12 @@ changes is listed, with the reason, in its ``deviations`` tuple.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
+
+from ggn_bench.errors import GGNError
+from ggn_bench.training.config import RESUME_FREE, RunConfig
 
 
 @dataclass(frozen=True)
@@ -174,3 +178,48 @@ def cpu_budget() -> TROConfig:
         "vqvae_batch_size 16 -> 8 (the pretraining batch)",
     )
     return TROConfig(name="cpu_budget", deviations=reasons, **changes)
+
+
+BUDGETS: dict[str, Callable[[], TROConfig]] = {"cpu": cpu_budget, "full": full}
+
+
+@dataclass(frozen=True)
+class TROTrainConfig(RunConfig):
+    """One training run (``ggn-bench train tro_grasp``; the network's sizes come from ``budget``)."""
+
+    out: str = "runs/tro_grasp"
+    log_every: int = 25
+    steps: int = 20000  # diffusion optimiser steps
+    vqvae_steps: int = 2000  # VQ-VAE pretraining steps first (upstream weights are not published)
+    budget: str = "cpu"  # cpu (cpu_budget()) or full (upstream sizes)
+    batch: int | None = None  # samples per step; None: the budget's batch_size (upstream 16)
+    val_batches: int = 4
+    device: str = "cpu"  # cpu, cuda or auto (cuda when available)
+
+    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"steps"}
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.steps < 0 or self.vqvae_steps < 0 or (self.batch is not None and self.batch < 1):
+            raise GGNError("--steps and --vqvae-steps must be >= 0 and --batch >= 1")
+        if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
+            raise GGNError(f"--device {self.device!r}: choose cpu, cuda, cuda:N or auto")
+
+    def model_config(self, base: TROConfig | None = None) -> TROConfig:
+        """The budget's TROConfig (or ``base``) for this run, every departure from upstream listed."""
+        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.vqvae_steps, self.seed)
+
+
+def adapt_config(base: TROConfig, batch: int | None, vqvae_steps: int, seed: int) -> TROConfig:
+    """``base`` with the run's batch and seed, and the run-level deviations."""
+    b = base.batch_size if batch is None else int(batch)
+    devs = list(base.deviations)
+    devs.append(f"one process, batch {b} (upstream 16 on one GPU); a run is a number of steps, not 300 "
+                f"epochs; StepLR x{base.lr_gamma} every {base.lr_step_epochs} epochs of this data "
+                f"(ceil(grasps / batch) steps each)")
+    devs.append(f"VQ-VAE pretrained here ({vqvae_steps} AdamW steps on the training objects' surface points, "
+                f"normalised as downstream): upstream's vqvae.ckpt and its training data and script are not "
+                f"published")
+    devs.append("the frozen VQ-VAE runs in eval mode during diffusion training (upstream leaves it in train "
+                "mode, so its BatchNorm running statistics keep updating)")
+    return base.replace(batch_size=b, seed=int(seed), deviations=tuple(devs))

@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.common.checkpoint_io import checkpoint_or_shipped
 from baselines.common.lm_ik import LMConfig, LMPositionIK
 from baselines.common.pointcloud import fps
 from baselines.tro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
@@ -48,6 +47,7 @@ from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
 from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands.model import HandModel
+from ggn_bench.training.checkpoint_io import checkpoint_or_shipped
 
 GENERATOR_VERSION = "1"
 MODES = ("unconditioned", "palm_conditioned")

@@ -32,6 +32,7 @@ from torch import Tensor, nn
 
 from baselines.tro_grasp.config import TROConfig
 from baselines.tro_grasp.vqvae import VQVAE
+from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
 
 
 class NaiveMLP(nn.Module):
@@ -228,6 +229,3 @@ def build_model(cfg: TROConfig, seed: int = 0) -> TROGraspNet:
         torch.manual_seed(seed)
         return TROGraspNet(cfg)
 
-
-def count_parameters(model: nn.Module) -> int:
-    return sum(p.numel() for p in model.parameters())

@@ -18,21 +18,7 @@ from collections.abc import Mapping
 import torch
 
 from baselines.tro_grasp.network import TROGraspNet
-
-
-def state_dict_problems(model: torch.nn.Module, state: Mapping[str, torch.Tensor]) -> list[str]:
-    """What keeps ``state`` from loading strictly into ``model`` (empty when it fits)."""
-    own = model.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    shapes = [f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in sorted(own)
-              if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
-    out = []
-    for what, items in (("missing tensors", missing), ("unexpected tensors", unexpected),
-                        ("shape mismatches (file vs model)", shapes)):
-        if items:
-            out.append(f"{what}: {', '.join(items[:6])}{' ...' if len(items) > 6 else ''} ({len(items)})")
-    return out
+from ggn_bench.training.checkpoint_io import weight_problems
 
 
 def load_upstream_state_dict(model: TROGraspNet, state: Mapping[str, torch.Tensor]) -> None:
@@ -40,7 +26,7 @@ def load_upstream_state_dict(model: TROGraspNet, state: Mapping[str, torch.Tenso
     bad = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
     if bad:
         raise ValueError(f"model_state entries that are not tensors: {', '.join(map(str, bad[:6]))}")
-    problems = state_dict_problems(model, state)
+    problems = weight_problems(model.state_dict(), state)
     if problems:
         raise ValueError("; ".join(problems))
     model.load_state_dict(dict(state), strict=True)

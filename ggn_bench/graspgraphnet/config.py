@@ -1,6 +1,7 @@
 """Configuration dataclasses: everything that shapes the network or its training.
 
-``ModelConfig`` is stored in every checkpoint and compared on load; ``TrainConfig`` is stored
+``ModelConfig`` is stored in every checkpoint and compared on load; ``TrainConfig`` (the shared
+:class:`~ggn_bench.training.config.RunConfig` and this method's settings) is stored
 for provenance and to resume a run with the same settings. Their field defaults are the only
 copy of the training defaults: the command line and the scripts read theirs from here.
 """
@@ -8,12 +9,10 @@ copy of the training defaults: the command line and the scripts read theirs from
 from __future__ import annotations
 
 import dataclasses
-import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
-from ggn_bench.hands.names import TRAINING_HANDS
+from ggn_bench.training.config import RESUME_FREE, RunConfig
 
 # Translations enter the network in decimetres so that palm, rotation and joint components of
 # the state and of the velocity are all O(1) (object and hand extents are ~0.1 m).
@@ -60,12 +59,11 @@ class ModelConfig:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(RunConfig):
     """Flow-matching training (defaults: the paper's recipe, sized for a 2-core CPU)."""
 
-    data: tuple[str, ...] = ("data/train",)  # GraspDataset folders or results runs
-    hands: tuple[str, ...] = TRAINING_HANDS
     out: str = "runs/graspgraphnet"
+    val_objects: int = 0
     steps: int = 20000  # total optimiser steps (the cosine schedule's length)
     objects_per_batch: int = 8
     grasps_per_object: int = 32
@@ -74,20 +72,11 @@ class TrainConfig:
     warmup_steps: int = 200
     lambda_q: float = 1.0
     grad_clip: float = 1.0
-    seed: int = 0
     cone_deg: float = 30.0  # x0 approach direction within this cone around the target's
     standoff: tuple[float, float] = (0.02, 0.06)  # x0 palm stand-off beyond the object's extent, m
     rotation_cost: float = 0.5  # x1 = argmin translation (dm) + rotation_cost * angle (rad)
-    require_success: bool = True  # keep only grasps that passed the protocol
-    max_penetration_mm: float = 5.0
     bf16: bool = False  # autocast the network (FK and geometry stay fp32)
-    checkpoint_every: int = 250
-    log_every: int = 10
-    max_minutes: float | None = None  # stop (and save) after this wall time; resume later
     device: str = "auto"  # auto: CUDA when available
-    threads: int = 1
-    val_objects: int = 0  # objects held out (all their grasps): validation loss and best.pt
-    init_from: str | None = None  # warm start: this checkpoint's weights, fresh optimiser and schedule
     # Not in the paper (0 = its recipe): this share of each batch starts where the model's own
     # ``rollout_steps``-step Euler path is at one of the sampler's grid times, and learns the
     # velocity that reaches x1 from there (the states the sampler visits, not the straight line).
@@ -95,10 +84,10 @@ class TrainConfig:
     rollout_steps: int = 3
     model: ModelConfig = field(default_factory=ModelConfig)
 
+    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model"}  # the model is compared on its own
+
     @classmethod
-    def from_cli(cls, *, data: Sequence[str] | None = None, hands: str | None = None,
-                 out: str | os.PathLike[str] | None = None, init_from: str | os.PathLike[str] | None = None,
-                 no_cross_attention: bool = False, no_world_edges: bool = False,
+    def from_cli(cls, *, no_cross_attention: bool = False, no_world_edges: bool = False,
                  direct_regression: bool = False, **settings: Any) -> TrainConfig:
         """The config of command-line values (a comma list of hands, paths, ablation switches).
 
@@ -106,19 +95,14 @@ class TrainConfig:
         setting passes through by its field name, so there is no second list of them to keep
         in step with the fields.
         """
-        d = cls()
-        model = dataclasses.replace(d.model, cross_attention=d.model.cross_attention and not no_cross_attention,
-                                    world_edges=d.model.world_edges and not no_world_edges,
-                                    direct_regression=d.model.direct_regression or direct_regression)
-        return cls(data=tuple(data) if data else d.data,
-                   hands=d.hands if hands is None else tuple(h.strip() for h in hands.split(",") if h.strip()),
-                   out=d.out if out is None else os.fspath(out),
-                   init_from=os.fspath(init_from) if init_from else d.init_from, model=model, **settings)
+        d = cls().model
+        model = dataclasses.replace(d, cross_attention=d.cross_attention and not no_cross_attention,
+                                    world_edges=d.world_edges and not no_world_edges,
+                                    direct_regression=d.direct_regression or direct_regression)
+        return super().from_cli(model=model, **settings)
 
     def to_dict(self) -> dict[str, Any]:
-        d = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-        d["model"] = self.model.to_dict()
-        return d
+        return super().to_dict() | {"model": self.model.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:

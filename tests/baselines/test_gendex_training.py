@@ -163,7 +163,7 @@ def test_tiny_run_learns_keeps_the_best_epoch_and_resumes_exactly(tmp_path, tiny
     assert train[-1]["recon"] < train[0]["recon"]
     # interrupted after 4 steps (mid-epoch), then resumed: the same weights, bit for bit
     part = GenDexTrainer(run_config(tmp_path / "part", **cfg_kw), tiny_set, hands, model_config=TINY)
-    assert part.run(until_step=4).stopped_early
+    assert part.run(until=4).stopped_early
     rest = GenDexTrainer(run_config(tmp_path / "part", **cfg_kw), tiny_set, hands, model_config=TINY)
     rest.run(resume=True)
     a, b = read_checkpoint(tmp_path / "full" / "last.pt"), read_checkpoint(tmp_path / "part" / "last.pt")

@@ -1,5 +1,5 @@
-"""The training log of the baselines (``log.jsonl``, one JSON record per line) and its summary,
-shared by the DRO-, TRO- and GenDexGrasp trainers."""
+"""The training log (``log.jsonl``, one JSON record per line), the record of a window of steps,
+and the summary every checkpoint carries; the same for every learned method."""
 
 from __future__ import annotations
 
@@ -8,6 +8,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+# per-step values a window adds up rather than averages
+COUNTS = ("nan_dropped", "samples")
 
 
 def append_record(path: Path, rec: dict) -> None:
@@ -29,6 +32,21 @@ def read_log(path: Path, merge_steps: bool = True) -> list[dict]:
     return [by_step[s] for s in sorted(by_step)]
 
 
+def window_record(step: int, window: list[dict[str, float]]) -> dict[str, Any]:
+    """One record for the steps of ``window``: the mean of each value the last step reported,
+    counts summed, seconds per step and samples per second."""
+    keys = [k for k in window[-1] if k not in COUNTS and k != "seconds"]
+    rows = [w for w in window if all(k in w for k in keys)]
+    seconds = sum(w["seconds"] for w in window)
+    rec: dict[str, Any] = {"step": step, **{k: float(np.mean([w[k] for w in rows])) for k in keys}}
+    if any("nan_dropped" in w for w in window):
+        rec["nan_dropped"] = int(sum(w.get("nan_dropped", 0) for w in window))
+    rec["s_per_step"] = round(seconds / len(window), 4)
+    if any("samples" in w for w in window):
+        rec["samples_per_s"] = round(sum(w.get("samples", 0) for w in window) / max(seconds, 1e-9), 2)
+    return rec
+
+
 def loss_summary(rows: list[dict], key: str = "total") -> dict[str, Any]:
     """First, first-10 % and last-10 % means of ``key`` over the training records, step time, NaN drops."""
     rows = [r for r in rows if key in r]
@@ -38,7 +56,11 @@ def loss_summary(rows: list[dict], key: str = "total") -> dict[str, Any]:
     losses = [r[key] for r in rows]
     out = {"records": len(rows), "last_step": rows[-1]["step"], "first_loss": losses[0],
            "first_10pct_mean": float(np.mean(losses[:k])), "last_10pct_mean": float(np.mean(losses[-k:])),
-           "median_s_per_step": float(np.median([r["s_per_step"] for r in rows]))}
+           "min_loss": float(min(losses))}
+    if all("s_per_step" in r for r in rows):
+        out["median_s_per_step"] = float(np.median([r["s_per_step"] for r in rows]))
+    if all("samples_per_s" in r for r in rows):
+        out["median_samples_per_s"] = float(np.median([r["samples_per_s"] for r in rows]))
     if any("nan_dropped" in r for r in rows):
         out["nan_dropped"] = int(sum(r.get("nan_dropped", 0) for r in rows))
     return out
