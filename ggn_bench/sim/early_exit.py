@@ -21,7 +21,8 @@ The argument (docs/reproducibility.md, "The exact early exit", with its measurem
 4. **Decision.** If the whole remaining path stays out of reach, the final centre of mass is known,
    the object's origin lies within |c| of it (c: the centre of mass in the object frame, whatever
    the rotation), and the trial fails for certain when even the nearest such point is farther than
-   the threshold plus ``FLOAT_MARGIN_M`` from the post-squeeze position. Only then does it stop;
+   the threshold plus a float margin (``FLOAT_MARGIN_M`` and ``FLOAT_MARGIN_RELATIVE`` of the
+   distance flown) from the post-squeeze position. Only then does it stop;
    a trial that might still succeed is always simulated in full.
 """
 
@@ -33,7 +34,11 @@ import numpy as np
 
 from ggn_bench.sim.protocol import Protocol
 
-FLOAT_MARGIN_M = 1e-3  # PhysX integrates in float32: 2e-5 m off the closed form after 1,400 steps (measured)
+# PhysX integrates in float32, so the simulated path leaves the closed form by a little that grows
+# with the distance flown: measured 2e-5 m after 1,400 steps near the origin, and at most 5e-5 of
+# the distance on 5,104 stopped bench40 trials (2 mm for an object thrown 40 m); the margin is 20x that
+FLOAT_MARGIN_M = 1e-3
+FLOAT_MARGIN_RELATIVE = 1e-3
 SLEEP_SAFETY = 1.5
 CHECK_EVERY = 20  # simulator steps between exit checks; a step without contacts costs about 50 us here
 RETRY_AFTER = 100  # steps before the full test runs again after it found the object still in reach
@@ -204,7 +209,8 @@ class ExitRule:
             lower = float(np.linalg.norm(final_com - after_squeeze_origin)) - self.c
             estimate = float(np.linalg.norm(final_com - held - after_squeeze_origin))
             squeeze = None
-        if lower <= self.threshold + FLOAT_MARGIN_M:
+        margin = FLOAT_MARGIN_M + FLOAT_MARGIN_RELATIVE * float(np.abs(xs).max())
+        if lower <= self.threshold + margin:
             self.next_full = step + RETRY_AFTER
             return None  # it might still end within the threshold: simulate it
         return ExitDecision(step, estimate, lower, squeeze)

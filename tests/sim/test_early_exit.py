@@ -165,3 +165,29 @@ def test_synthesis_config_identity_ignores_the_exit():
     legacy = json.loads(json.dumps(off.to_dict()))
     legacy["protocol"].pop("early_exit")
     assert config_identity(on.to_dict()) == config_identity(off.to_dict()) == config_identity(legacy)
+
+
+@pytest.mark.slow
+def test_a_fixed_set_of_method_grasps_ends_as_in_full():
+    """Heuristic and random grasps on two proc40 shapes (one with its centre of mass off its
+    origin): every outcome the same with the exit, some trials stopped, and each stopped trial's
+    closed-form displacement within 2|c| (plus the float margin) of the simulated one."""
+    from ggn_bench.objects import load_object
+    from ggn_bench.sim.early_exit import FLOAT_MARGIN_M, FLOAT_MARGIN_RELATIVE
+    from scripts.early_exit_bench import pair_trials
+
+    stopped = 0
+    for method in ("heuristic", "random"):
+        for obj_name in ("proc40/cube_medium", "proc40/mug"):
+            obj = load_object(obj_name)
+            vols = np.array([p.volume for p in obj.convex_parts])
+            c = np.linalg.norm((vols[:, None] * np.array([p.center_mass for p in obj.convex_parts])).sum(0) / vols.sum())
+            rows = pair_trials(method, "allegro", obj_name, 6, 0)[1:]
+            assert [r["success_full"] for r in rows] == [r["success_exit"] for r in rows]
+            for r in rows:
+                if r["stopped_at_step"] is not None:
+                    stopped += 1
+                    bound = 2 * c + FLOAT_MARGIN_M + FLOAT_MARGIN_RELATIVE * r["final_full"]
+                    assert abs(r["final_exit"] - r["final_full"]) <= bound
+                    assert not r["success_full"]
+    assert stopped >= 4
