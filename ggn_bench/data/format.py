@@ -11,11 +11,12 @@ and makes writers resumable: a pair whose file exists is done, and files are wri
 atomically. The columns ``hand``, ``object``, ``palm_pose`` and ``q`` are the same as in a
 results run, so ``--method replay --opt path=<root>`` re-simulates a dataset.
 
-Format 2 is sized to be committed (docs/data.md, "The committed set"): poses, joints and the
-per-grasp figures are float32 (the simulator takes poses and joints as float32 anyway), files
-carry no pandas metadata (7 KB a file in format 1), and each file names the dataset identity it
-was made under (``IDENTITY_KEY``), so a shard of another config is recognised wherever it is
-copied. Format 1 files (float64) still read; they are written again as format 2 by ``data merge``.
+Format 2 is sized to be committed (docs/data.md, "Training set v3, committed"): the per-grasp
+figures (energy, displacement, penetration) are float32, files carry no pandas metadata (7 KB a
+file in format 1), and each file names the dataset identity it was made under
+(``IDENTITY_KEY``), so a shard of another config is recognised wherever it is copied. The grasp
+itself (palm pose, joints) stays float64: a trial is chaotic, and a grasp rounded to float32 is
+another grasp. Format 1 files still read; ``data merge`` writes them again as format 2.
 """
 
 from __future__ import annotations
@@ -44,8 +45,10 @@ GRASP_SCHEMA = pa.schema(
         ("object", pa.string()),
         ("object_hash", pa.string()),
         ("source", pa.string()),  # "synth" | "import:cmap" | ...
-        ("palm_pose", pa.list_(pa.float32())),  # 7: xyz + wxyz, canonical palm frame in the object frame
-        ("q", pa.list_(pa.float32())),  # actuated joints, radians, the hand's order
+        # the grasp itself stays float64: a replay is exact only from the bits that were simulated
+        # (rounded to float32, 5 of 10 Shadow grasps on contactdb+light_bulb no longer hold; docs/data.md)
+        ("palm_pose", pa.list_(pa.float64())),  # 7: xyz + wxyz, canonical palm frame in the object frame
+        ("q", pa.list_(pa.float64())),  # actuated joints, radians, the hand's order
         ("energy", pa.float32()),  # total synthesis energy (NaN for imports)
         ("energy_terms", pa.string()),  # JSON {term: value}
         ("sim_success", pa.bool_()),  # protocol success when validated

@@ -53,13 +53,15 @@ def _problems(root) -> list[str]:
     return [str(p) for p in verify_dataset(root).problems]
 
 
-def test_a_written_set_verifies_and_stores_float32_without_pandas_metadata(tmp_path):
+def test_a_written_set_verifies_keeps_the_grasp_float64_and_no_pandas_metadata(tmp_path):
     ds = make_set(tmp_path / "set")
     report = verify_dataset(ds.root)
     assert report.ok and report.shards == 3 and report.rows == 8
     path = ds.path("allegro", "proc40/cube_medium")
     schema = pq.read_schema(path)
-    assert schema.field("palm_pose").type == pa.list_(pa.float32())
+    assert schema.field("palm_pose").type == pa.list_(pa.float64())  # the grasp as simulated, to the bit
+    assert schema.field("q").type == pa.list_(pa.float64())
+    assert schema.field("penetration_mm").type == pa.float32()  # a figure about it, not an input
     assert b"pandas" not in (schema.metadata or {})
     assert shard_identity(path) == ds.manifest()["identity"]
     # the empty shard of a hopeless pair is a pair too (a resume skips it, merge carries it)
@@ -123,8 +125,8 @@ def test_merge_refuses_another_seed_preset_or_config(tmp_path, change, words):
 
 
 def test_merge_upgrades_a_format_1_shard_and_recognises_it_as_the_same_grasps(tmp_path):
-    """Format 1 (float64, pandas metadata, no file entries) merges into format 2; a second merge of
-    the same shard finds every pair already there, by content."""
+    """Format 1 (float64 figures, pandas metadata, no file entries) merges into format 2 with the
+    grasps bit for bit; a second merge of the same shard finds every pair already there, by content."""
     old = make_set(tmp_path / "old")
     m = old.manifest()
     for hand, obj, n in PAIRS:  # rewrite as format 1 wrote it
@@ -142,7 +144,7 @@ def test_merge_upgrades_a_format_1_shard_and_recognises_it_as_the_same_grasps(tm
     assert verify_dataset(tmp_path / "new").ok
     new = GraspDataset(tmp_path / "new").load("allegro", "proc40/cube_medium")
     want = np.stack(_rows("allegro", "proc40/cube_medium", 5)["q"].map(np.asarray).to_numpy())
-    np.testing.assert_array_equal(np.stack(new["q"].to_numpy()), want.astype(np.float32))
+    np.testing.assert_array_equal(np.stack(new["q"].to_numpy()), want)  # the grasp, bit for bit
     again = merge_datasets([old.root], tmp_path / "new")
     assert again.pairs_added == 0 and again.pairs_present == 3
 

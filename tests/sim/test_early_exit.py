@@ -14,7 +14,13 @@ import trimesh
 from ggn_bench.contact.penetration import part_planes
 from ggn_bench.generators.heuristic import close_until_contact
 from ggn_bench.hands import load_hand
-from ggn_bench.sim.early_exit import ExitRule, ReachSpheres, force_schedule, free_path, reach_spheres
+from ggn_bench.sim.early_exit import (
+    ExitRule,
+    ReachSpheres,
+    force_schedule,
+    free_path,
+    reach_spheres,
+)
 from ggn_bench.sim.hand_physics import physics_urdf
 from ggn_bench.sim.protocol import Protocol
 from ggn_bench.sim.sapien_eval import GraspEvaluator, hand_articulation_builder, new_scene
