@@ -28,10 +28,10 @@ snapshot() {  # stats of what is there now, and (COMMIT=1) a commit of exactly t
   ggn-bench data verify "$OUT"
   if [[ "$COMMIT" == "1" ]]; then
     git add -- "$OUT" "$STATS"
+    if git diff --cached --quiet -- "$OUT" "$STATS"; then echo "make_train_v3: nothing new to commit"; return; fi
     local n
     n=$(python -c "import json,sys; m=json.load(open(sys.argv[1])); print(len(m['files']), sum(f['rows'] for f in m['files'].values()))" "$OUT/manifest.json")
-    git commit -q -m "training set v3: ${n% *} pairs, ${n#* } grasps (scripts/make_train_v3.sh)" -- "$OUT" "$STATS" \
-      || echo "make_train_v3: nothing new to commit"
+    git commit -q -m "training set v3: ${n% *} pairs, ${n#* } grasps (scripts/make_train_v3.sh)" -- "$OUT" "$STATS"
   fi
 }
 
