@@ -1,12 +1,18 @@
-"""Small file helpers: atomic writes so a killed process never leaves half a file."""
+"""Small file helpers: atomic writes so a killed process never leaves half a file, and the
+writer lock of a folder so two processes never write one."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import os
 import tempfile
 import threading
+from collections.abc import Iterator
 from pathlib import Path
+
+from ggn_bench.errors import GGNError
 
 _UMASK_LOCK = threading.Lock()
 
@@ -68,3 +74,36 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+LOCK_NAME = ".lock"
+
+
+def lock_folder(folder: Path, busy: str) -> int:
+    """Take the writer lock of ``folder`` (created if missing) and return its descriptor (close
+    it to release), or fail with ``folder: busy``, ``{pid}`` in ``busy`` naming the holder.
+
+    An advisory ``flock`` on ``.lock``: released by the kernel when its holder dies, so a killed
+    writer never leaves the folder locked."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        os.close(fd)
+        raise GGNError(f"{folder}: {busy.format(pid=holder)}") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, str(os.getpid()).encode(), 0)
+    return fd
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path, busy: str) -> Iterator[None]:
+    """:func:`lock_folder` for the length of a ``with`` block."""
+    fd = lock_folder(folder, busy)
+    try:
+        yield
+    finally:
+        os.close(fd)

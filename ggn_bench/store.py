@@ -15,7 +15,6 @@ Layout::
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import hashlib
 import json
 import os
@@ -30,7 +29,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write, stale_temporaries
+from ggn_bench.fileio import atomic_write, lock_folder, stale_temporaries
 
 SCHEMA_VERSION = 1
 DEFAULT_PRESET = "fast"  # the object processing preset of ``run`` when none is given
@@ -137,24 +136,10 @@ class Run:
 
     # ---- the writer's lock -------------------------------------------------------------------
     def lock(self) -> None:
-        """Take the run's writer lock, or fail naming the process that holds it.
-
-        An advisory ``flock`` on ``.lock``: released by the kernel when its holder dies, so a
-        killed run never leaves the folder locked. Holding it, stale temporaries are removed.
-        """
-        self.path.mkdir(parents=True, exist_ok=True)
-        lock_file = self.path / ".lock"
-        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            os.close(fd)
-            raise GGNError(f"{self.path}: another ggn-bench run (pid {holder}) is writing to this run; "
-                           f"wait for it to finish (or stop it), then rerun to resume") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        self._lock_fd = fd
+        """Take the run's writer lock (:func:`~ggn_bench.fileio.lock_folder`), or fail naming the
+        process that holds it. Holding it, stale temporaries are removed."""
+        self._lock_fd = lock_folder(self.path, "another ggn-bench run (pid {pid}) is writing to this run; "
+                                               "wait for it to finish (or stop it), then rerun to resume")
         for tmp in stale_temporaries(self.path):
             tmp.unlink(missing_ok=True)
             self.removed_temporaries.append(tmp)
@@ -210,7 +195,7 @@ class Run:
         return path
 
     def read(self) -> pd.DataFrame:
-        return read_chunks(self.path)
+        return read_chunks(self.path, self.meta.protocol_hash)
 
 
 def open_run(root: Path, meta: RunMeta, lock: bool = False) -> Run:
@@ -246,19 +231,56 @@ def hand_source_digest(folder: Path) -> str:
     return h.hexdigest()[:12]
 
 
+# meta.json field -> the JSON types it may hold (a field not listed here is refused by RunMeta)
+_META_TYPES: dict[str, tuple[type, ...]] = {
+    **dict.fromkeys(("options", "protocol", "packages", "machine", "resolved_options"), (dict,)),
+    **dict.fromkeys(("method", "method_version", "protocol_hash", "created", "git_commit",
+                     "object_preset", "sim_backend"), (str,)),
+    **dict.fromkeys(("seed", "grasps", "schema_version"), (int,)),
+    **dict.fromkeys(("hand_source", "hand_source_digest"), (str, type(None))),
+    "object_scale": (float, int, type(None)),
+}
+_JSON_NAMES = {dict: "an object", str: "a string", int: "an integer", float: "a number", type(None): "null"}
+
+
 def load_meta(run_dir: Path) -> RunMeta:
+    """A run's ``meta.json``; a foreign or damaged one is an error naming the file (and field)."""
     meta_file = Path(run_dir) / "meta.json"
     try:
-        d = json.loads(meta_file.read_text())
-        return RunMeta(**d)
+        d = json.loads(meta_file.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise GGNError(f"{run_dir}: not a results run (no meta.json)") from None
-    except (json.JSONDecodeError, TypeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise GGNError(f"{meta_file}: unreadable run metadata (not UTF-8 text, byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise GGNError(f"{meta_file}: unreadable run metadata ({exc})") from None
+    if not isinstance(d, dict):
+        raise GGNError(f"{meta_file}: unreadable run metadata (a JSON object is expected, got {type(d).__name__})")
+    _check_meta_types(meta_file, d)
+    try:
+        return RunMeta(**d)
+    except TypeError as exc:
         raise GGNError(f"{meta_file}: unreadable run metadata ({exc})") from None
 
 
-def read_chunks(run_dir: Path) -> pd.DataFrame:
-    """All trial rows of a run; a damaged chunk is an error naming the file."""
+def _check_meta_types(meta_file: Path, d: dict[str, Any]) -> None:
+    """Refuse a field of the wrong JSON type (``options`` a list, ``seed`` a string): it would
+    fail later, far from the file, or silently change what the run means."""
+    for key, types in _META_TYPES.items():
+        value = d.get(key)
+        if key in d and (not isinstance(value, types) or isinstance(value, bool)):  # JSON true is no number
+            want = " or ".join(_JSON_NAMES[t] for t in types if not (t is int and float in types))
+            raise GGNError(f"{meta_file}: field '{key}' must be {want}, got {type(value).__name__} {value!r:.40}")
+
+
+def read_chunks(run_dir: Path, protocol_hash: str | None = None) -> pd.DataFrame:
+    """All trial rows of a run; a damaged chunk is an error naming the file.
+
+    Every row says which protocol judged it; a chunk whose rows name another protocol than the
+    run's (``protocol_hash``, by default read from its meta.json) is an error naming the chunk,
+    so rows of two protocols never pass as one run."""
+    if protocol_hash is None and (Path(run_dir) / "meta.json").is_file():
+        protocol_hash = load_meta(run_dir).protocol_hash
     files = sorted((Path(run_dir) / "chunks").glob("*/*.parquet"))
     frames = []
     for f in files:
@@ -266,11 +288,20 @@ def read_chunks(run_dir: Path) -> pd.DataFrame:
             frames.append(pq.read_table(f, schema=TRIAL_SCHEMA).to_pandas())
         except Exception as exc:  # pyarrow raises several types for damaged files
             raise GGNError(f"{f}: unreadable results chunk ({exc}); delete it and rerun to redo it") from None
+        if protocol_hash is not None:
+            _check_protocol(f, frames[-1], protocol_hash)
     if not frames:
         return TRIAL_SCHEMA.empty_table().to_pandas()
     df = pd.concat(frames, ignore_index=True)
     df["sim_backend"] = df["sim_backend"].fillna(DEFAULT_SIM_BACKEND)  # chunks from before it was recorded
     return df
+
+
+def _check_protocol(chunk: Path, rows: pd.DataFrame, protocol_hash: str) -> None:
+    other = sorted(set(rows["protocol_hash"].dropna().astype(str)) - {protocol_hash})
+    if other:
+        raise GGNError(f"{chunk}: rows of protocol {', '.join(other)} in a run of protocol {protocol_hash} "
+                       f"(meta.json); a run holds trials of one protocol: move the chunk to its own run")
 
 
 def find_runs(paths: Sequence[Path], skip: Sequence[Path] = ()) -> list[Path]:
@@ -319,6 +350,6 @@ def load_results(paths: list[Path]) -> tuple[pd.DataFrame, dict[str, RunMeta]]:
     """Rows and metadata of every run under ``paths`` (what ``report`` and ``check`` read)."""
     runs = find_runs(paths)
     metas = {r.name: load_meta(r) for r in runs}
-    frames = [read_chunks(r) for r in runs]
+    frames = [read_chunks(r, metas[r.name].protocol_hash) for r in runs]
     df = pd.concat(frames, ignore_index=True) if frames else TRIAL_SCHEMA.empty_table().to_pandas()
     return df, metas

@@ -76,8 +76,18 @@ class RunConfig:
         if self.sim_backend == "maniskill" and importlib.util.find_spec("mani_skill") is None:
             raise GGNError("--sim-backend maniskill needs ManiSkill3, which is not installed: "
                            "pip install -e \".[gpu]\" (docs/maniskill.md)")
+        if not self.hands:
+            raise GGNError("--hand names no hand: give a hand name, a comma list, 'base', 'ablations' or 'all'")
+        if not self.objects:
+            raise GGNError("--objects names no object: give an object set (proc40, bench40, ...), a comma list "
+                           "or a mesh path")
         if self.grasps < 1:
             raise GGNError(f"--grasps must be at least 1, got {self.grasps}")
+        if self.workers < 1:
+            raise GGNError(f"--workers must be at least 1, got {self.workers}")
+        limit = self.protocol.max_penetration_mm
+        if limit is not None and not (limit >= 0 and math.isfinite(limit)):
+            raise GGNError(f"--max-penetration-mm must be a number >= 0 (millimetres), got {limit:g}")
         if not (self.time_limit_s > 0 and not math.isnan(self.time_limit_s)):
             raise GGNError(f"--time-limit must be a positive number of seconds, got {self.time_limit_s:g} "
                            f"(use a large value such as 1e9 for no practical limit)")

@@ -241,7 +241,7 @@ def verify_run(run_dir: Path, *, pairs: int = 5, per_pair: int = 4, seed: int = 
         hand_source = Path(meta.hand_source)
     preset = preset or meta.object_preset
     report = VerifyReport(Path(run_dir), chosen, why, protocol.threshold_m, margin_m, alpha)
-    sample = sample_trials(read_chunks(run_dir), pairs, per_pair, seed)
+    sample = sample_trials(read_chunks(run_dir, meta.protocol_hash), pairs, per_pair, seed)
     for (hand_name, obj_name), rows in sample.groupby(["hand", "object"], sort=True):
         hand = load_hand(hand_name, hand_source)
         if (rows["hand_hash"] != hand.spec.content_hash()).any():

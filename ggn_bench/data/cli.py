@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 from typing import Annotated
@@ -65,14 +66,14 @@ def synth_command(
     hands: Annotated[str, typer.Option("--hands", help="Hand name, comma list, 'base' or 'all'.")],
     objects: Annotated[str, typer.Option("--objects", help="Object set(s) or names, comma list (e.g. proc-train:40,gso-train).")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder (created; resumed if it exists).")],
-    per_object: Annotated[int, typer.Option("--per-object", "-n", help="Validated grasps wanted per (hand, object).")] = 100,
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (one pair each, one torch thread).")] = 1,
+    per_object: Annotated[int, typer.Option("--per-object", "-n", min=1, help="Validated grasps wanted per (hand, object).")] = 100,
+    workers: Annotated[int, typer.Option("--workers", "-j", min=1, help="Worker processes (one pair each, one torch thread).")] = 1,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser), 'learned' (fast, started from a generator's grasps) or 'dexgraspnet' (150 steps).")] = "fast",
     start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value, e.g. checkpoint=PATH (repeatable).")] = None,
-    batch: Annotated[int, typer.Option("--batch", help="Candidates optimised per round.")] = 128,
-    steps: Annotated[int | None, typer.Option("--steps", help="Annealing steps per round.")] = None,
-    max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds per pair before giving up on the count.")] = 8,
+    batch: Annotated[int, typer.Option("--batch", min=1, help="Candidates optimised per round.")] = 128,
+    steps: Annotated[int | None, typer.Option("--steps", min=0, help="Annealing steps per round.")] = None,
+    max_rounds: Annotated[int, typer.Option("--max-rounds", min=1, help="Rounds per pair before giving up on the count.")] = 8,
     contact_rule: Annotated[str, typer.Option("--contact-rule", help="Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger).")] = "any",
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
@@ -137,8 +138,8 @@ def bench_command(
     start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value (repeatable).")] = None,
     hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = ",".join(TRAINING_HANDS),
     objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
-    per_object: Annotated[int, typer.Option("--per-object", "-n")] = 30,
-    workers: Annotated[int, typer.Option("--workers", "-j")] = 2,
+    per_object: Annotated[int, typer.Option("--per-object", "-n", min=1)] = 30,
+    workers: Annotated[int, typer.Option("--workers", "-j", min=1)] = 2,
     out: Annotated[Path | None, typer.Option("--out", help="Keep the datasets here (default: a temporary folder).")] = None,
     as_json: Annotated[Path | None, typer.Option("--json", help="Also write the rows to this JSON file.")] = None,
 ) -> None:
@@ -166,7 +167,21 @@ def bench_command(
                 console.print(f"{recipe} / {hand}: {rows[-1]['validated_per_min']:.0f} validated/min")
     print(table(rows))
     if as_json:
-        as_json.write_text(json.dumps(rows, indent=2) + "\n")
+        as_json.write_text(json.dumps(json_safe(rows), indent=2, allow_nan=False) + "\n")
+
+
+def json_safe(value):
+    """``value`` with every NaN or infinity made ``None``: JSON has no NaN (``json.dumps`` would
+    write a bare ``NaN`` that other readers refuse), and a rate of no trials is unknown, not a number."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", None) == 0:
+        return json_safe(value.item())  # a numpy scalar
+    return value
 
 
 @app.command("merge")

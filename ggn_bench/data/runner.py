@@ -27,6 +27,7 @@ from ggn_bench.bench.provenance import git_commit, package_versions
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.synth import PairReport, SynthConfig, synthesize_pair
 from ggn_bench.errors import GGNError
+from ggn_bench.fileio import folder_lock
 
 
 @dataclass(frozen=True)
@@ -151,45 +152,48 @@ def run_synthesis(job: SynthJob, progress: Callable[[dict], None] | None = None)
     if job.config.per_object < 1:
         raise GGNError(f"--per-object must be at least 1, got {job.config.per_object}")
     check_executor(job.executor, job.ray_address)
-    ds = GraspDataset(job.out)
-    info = _manifest_info(job, ds)
-    # object-major: a run stopped early has every hand on the objects it reached
-    pairs = [(h, o) for o in job.objects for h in job.hands]
-    todo = [(h, o) for h, o in pairs if not ds.has(h, o)]
-    summary = SynthSummary(job.out, len(pairs), len(pairs) - len(todo))
-    emit = progress or (lambda event: None)
-    ds.write_manifest(info)
-    emit({"event": "start", "pairs": len(pairs), "todo": len(todo), "per_object": job.config.per_object})
-    t0 = time.perf_counter()
+    busy = ("another ggn-bench data synth (pid {pid}) is writing to this dataset; "
+            "wait for it to finish (or stop it), then rerun to resume")
+    with folder_lock(job.out, busy):  # two writers would both do every pair
+        ds = GraspDataset(job.out)
+        info = _manifest_info(job, ds)
+        # object-major: a run stopped early has every hand on the objects it reached
+        pairs = [(h, o) for o in job.objects for h in job.hands]
+        todo = [(h, o) for h, o in pairs if not ds.has(h, o)]
+        summary = SynthSummary(job.out, len(pairs), len(pairs) - len(todo))
+        emit = progress or (lambda event: None)
+        ds.write_manifest(info)
+        emit({"event": "start", "pairs": len(pairs), "todo": len(todo), "per_object": job.config.per_object})
+        t0 = time.perf_counter()
 
-    def finish(hand: str, obj: str, fut: Future) -> None:
-        rows, report = fut.result()
-        entry = ds.write(hand, obj, rows, info["identity"])
-        summary.reports.append(report)
-        info["pairs"][f"{hand}/{obj}"] = dataclasses.asdict(report)
-        info["files"][ds.relative(hand, obj)] = entry.to_dict()
-        ds.write_manifest(info)  # after the file: a shard in the manifest is always complete
-        emit({"event": "pair", **dataclasses.asdict(report)})
+        def finish(hand: str, obj: str, fut: Future) -> None:
+            rows, report = fut.result()
+            entry = ds.write(hand, obj, rows, info["identity"])
+            summary.reports.append(report)
+            info["pairs"][f"{hand}/{obj}"] = dataclasses.asdict(report)
+            info["files"][ds.relative(hand, obj)] = entry.to_dict()
+            ds.write_manifest(info)  # after the file: a shard in the manifest is always complete
+            emit({"event": "pair", **dataclasses.asdict(report)})
 
-    src = str(job.hand_source) if job.hand_source else None
-    queued = iter(todo)
-    pending: list[tuple[str, str, Future]] = []
-    with make_executor(job.executor, job.workers, emit, one_thread_inline=True, address=job.ray_address) as pool:
-        while True:
-            # keep every worker busy, but queue no more: a kill loses only pairs in flight
-            while len(pending) < pool.workers and (nxt := next(queued, None)) is not None:
-                h, o = nxt
-                pending.append((h, o, pool.submit(_pair_job, h, o, job.config, job.seed, src, job.object_preset)))
-            if not pending:
-                break
-            pool.drain()
-            done = [p for p in pending if p[2].done()]
-            for p in done:
-                finish(*p)
-                pending.remove(p)
-            if not done:
-                time.sleep(0.2)
-    summary.interrupted = pool.interrupted
-    summary.seconds = time.perf_counter() - t0
-    emit({"event": "end", "seconds": summary.seconds, "interrupted": summary.interrupted})
-    return summary
+        src = str(job.hand_source) if job.hand_source else None
+        queued = iter(todo)
+        pending: list[tuple[str, str, Future]] = []
+        with make_executor(job.executor, job.workers, emit, one_thread_inline=True, address=job.ray_address) as pool:
+            while True:
+                # keep every worker busy, but queue no more: a kill loses only pairs in flight
+                while len(pending) < pool.workers and (nxt := next(queued, None)) is not None:
+                    h, o = nxt
+                    pending.append((h, o, pool.submit(_pair_job, h, o, job.config, job.seed, src, job.object_preset)))
+                if not pending:
+                    break
+                pool.drain()
+                done = [p for p in pending if p[2].done()]
+                for p in done:
+                    finish(*p)
+                    pending.remove(p)
+                if not done:
+                    time.sleep(0.2)
+        summary.interrupted = pool.interrupted
+        summary.seconds = time.perf_counter() - t0
+        emit({"event": "end", "seconds": summary.seconds, "interrupted": summary.interrupted})
+        return summary

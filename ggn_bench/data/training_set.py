@@ -49,10 +49,7 @@ def read_grasps(sources: Iterable[str | Path], hands: Iterable[str] | None = Non
             raise GGNError(f"{path}: no training grasps (expected a grasp dataset with grasps/<hand>/*.parquet "
                            f"or a results run with chunks/<hand>/*.parquet)")
         for f in files:
-            names = set(pq.read_schema(f).names)
-            ok_col = "sim_success" if "sim_success" in names else "success" if "success" in names else None
-            cols = COLUMNS + [c for c in (ok_col, "penetration_mm", "failure") if c and c in names]
-            df = pq.read_table(f, columns=cols).to_pandas()
+            df, ok_col = _read_file(f)
             if hands is not None:
                 df = df[df["hand"].isin(hands)]
             if "failure" in df:
@@ -68,6 +65,18 @@ def read_grasps(sources: Iterable[str | Path], hands: Iterable[str] | None = Non
         return pd.DataFrame(columns=COLUMNS)
     out = pd.concat(frames, ignore_index=True)
     return out.sort_values(["hand", "object"], kind="stable").reset_index(drop=True)
+
+
+def _read_file(f: Path) -> tuple[pd.DataFrame, str | None]:
+    """The grasp columns of one Parquet file and the name of its success column; a damaged or
+    foreign file is one error naming it (pyarrow's own errors do not)."""
+    try:
+        names = set(pq.read_schema(f).names)
+        ok_col = "sim_success" if "sim_success" in names else "success" if "success" in names else None
+        cols = COLUMNS + [c for c in (ok_col, "penetration_mm", "failure") if c and c in names]
+        return pq.read_table(f, columns=cols).to_pandas(), ok_col
+    except Exception as exc:  # pyarrow raises several types (ArrowInvalid, OSError, KeyError) for such files
+        raise GGNError(f"{f}: unreadable training grasps ({type(exc).__name__}: {exc})") from None
 
 
 def data_hash(df: pd.DataFrame) -> str:

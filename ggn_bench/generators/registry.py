@@ -54,7 +54,12 @@ def parse_options(items: list[str], flag: str = "--opt") -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise GGNError(f"{flag} expects key=value, got '{item}'")
-        out[key.strip()] = yaml.safe_load(value)
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
+            raise GGNError(f"{flag} {key.strip()}: value '{value}' is not valid YAML ({problem}); "
+                           f"quote a string, e.g. {key.strip()}='\"{value}\"'") from None
     return out
 
 

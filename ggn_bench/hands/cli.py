@@ -131,9 +131,10 @@ def add_cmd(
     name: str,
     urdf: Annotated[Path, typer.Option("--urdf", help="The hand's URDF.")],
     spec: Annotated[Path | None, typer.Option("--spec", help="A spec.yaml with palm frame, fingers, ...")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Replace a user hand registered under NAME.")] = False,
 ) -> None:
     """Register your own hand under NAME (usable everywhere a hand name is)."""
-    s = registry.register_user_hand(name, urdf, spec)
+    s = registry.register_user_hand(name, urdf, spec, force=force)
     out.print(f"registered '{s.name}' -> {s.spec_path}")
 
 

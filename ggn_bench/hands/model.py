@@ -185,6 +185,8 @@ class HandModel:
                     m = trimesh.load(str(path), force="mesh", process=False)
                 except Exception as exc:
                     raise URDFError(self.urdf_path, f"link '{link_name}': cannot read mesh '{path}': {exc}") from None
+                if len(getattr(m, "faces", ())) == 0:  # points only: nothing to collide or sample
+                    raise URDFError(self.urdf_path, f"link '{link_name}': mesh '{path}' has no triangles")
                 if g.mesh.scale is not None:
                     m.apply_scale(np.broadcast_to(np.asarray(g.mesh.scale, float), 3))
             else:

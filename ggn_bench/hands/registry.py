@@ -172,12 +172,19 @@ def load_hand(name: str, hand_source: Path | None = None) -> HandModel:
     return _load_hand_cached(name, str(hand_source) if hand_source else None, spec.content_hash())
 
 
-def register_user_hand(name: str, urdf: Path, spec_file: Path | None = None) -> HandSpec:
-    """Register a user's URDF under ``name`` (a spec file gives palm frame, fingers, ...)."""
+def register_user_hand(name: str, urdf: Path, spec_file: Path | None = None, force: bool = False) -> HandSpec:
+    """Register a user's URDF under ``name`` (a spec file gives palm frame, fingers, ...).
+
+    An existing user hand of that name is replaced only with ``force``: runs made with it would
+    otherwise silently mean another hand."""
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name) or is_variant(name):
         raise HandError(f"invalid hand name '{name}': use letters, digits, '-' and '_' (not '<hand>_wo_f<k>')")
     if name in base_spec_paths():
         raise HandError(f"'{name}' is a built-in hand; choose another name")
+    existing = user_spec_paths().get(name)
+    if existing is not None and not force:
+        raise HandError(f"{existing}: a user hand '{name}' is registered already; pass --force to replace it "
+                        f"(or `ggn-bench hands remove {name}` first)")
     urdf = Path(urdf).resolve()
     tree = read_urdf_tree(urdf)
     if spec_file is not None:

@@ -358,7 +358,9 @@ def load_spec(path: Path) -> HandSpec:
     if not path.is_file():
         raise HandError(f"{path}: hand spec file not found")
     try:
-        d = yaml.safe_load(path.read_text())
+        d = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise HandError(f"{path}: not UTF-8 text (byte {exc.start}); save the spec as UTF-8") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -202,6 +203,8 @@ def show_cmd(
     as_json: AsJson = False,
 ) -> None:
     """Size, convex parts, mass, source and cache path of one object (built on first use)."""
+    if not (density > 0 and math.isfinite(density)):
+        raise ObjectError(f"--density must be a positive number of kg/m^3, got {density:g}")
     asset = load_object(
         name, preset, density=density, scale=scale, data=ObjectDirs.discover(gso_dir, cmap_dir)
     )

@@ -41,6 +41,7 @@ def trials_frame(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame
             "penetration_mm": pd.to_numeric(df["penetration_mm"]),
             "seconds_per_grasp": pd.to_numeric(df["seconds_per_grasp"]),
             "failure": df["failure"],
+            "protocol_hash": df["protocol_hash"],
             "palm_pose": df["palm_pose"],
             "q": df["q"],
         }

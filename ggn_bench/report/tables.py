@@ -30,7 +30,7 @@ from ggn_bench.report.frame import (
     trials_frame,
     with_penetration_limit,
 )
-from ggn_bench.report.labels import PENETRATION_LIMIT_MM
+from ggn_bench.report.labels import PENETRATION_LIMIT_MM, label_sort_key
 from ggn_bench.report.sweeps import (
     OptionDefault,
     option_sweeps,
@@ -229,4 +229,20 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
     if not_run:
         tables.append(failure_table(tr))
     tables.append(diversity_table(tr))
-    return tables
+    return protocol_notes(tables, tr)
+
+
+def protocol_notes(tables: list[Table], tr: pd.DataFrame) -> list[Table]:
+    """When the runs of a report were judged by different protocols, say under each table which
+    protocol hash its rows' runs used: their success rates are not measured the same way."""
+    if tr["protocol_hash"].nunique() < 2:
+        return tables
+    protocols = tr.groupby("label")["protocol_hash"].agg(lambda s: ", ".join(sorted(s.dropna().unique())))
+    out = []
+    for t in tables:
+        text = " | ".join([t.title, *(c for row in t.rows for c in row)])
+        named = [lab for lab in protocols.index if lab in text] or list(protocols.index)  # the runs it shows
+        used = "; ".join(f"{lab}: {protocols[lab]}" for lab in sorted(named, key=label_sort_key))
+        note = f"Protocols differ between the runs; protocol hash per run: {used}."
+        out.append(dataclasses.replace(t, notes=[*t.notes, note]))
+    return out

@@ -45,6 +45,8 @@ class RunConfig:
     budget_aliases: ClassVar[dict[str, str]] = {}  # deprecated budget name -> its name now
 
     def __post_init__(self) -> None:
+        if self.max_minutes is not None and not self.max_minutes >= 0:  # NaN fails too; 0: stop after one step
+            raise GGNError(f"--max-minutes must be a number of minutes >= 0, got {self.max_minutes:g}")
         budget = getattr(self, "budget", None)
         if budget is None:
             return

@@ -4,26 +4,59 @@ and the summary every checkpoint carries; the same for every learned method."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ggn_bench.errors import GGNError
 
 # per-step values a window adds up rather than averages
 COUNTS = ("nan_dropped", "samples")
 
 
 def append_record(path: Path, rec: dict) -> None:
-    with open(path, "a") as fh:
+    """Append one record; a torn last line (a kill during an earlier append) is cut off first,
+    so the new record starts a line of its own."""
+    path = Path(path)
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb+") as fh:
+            fh.seek(-1, 2)
+            if fh.read(1) != b"\n":
+                fh.seek(0)
+                _warn_torn(path)
+                fh.truncate(fh.read().rfind(b"\n") + 1)
+    with open(path, "a", encoding="utf-8") as fh:
         fh.write(json.dumps(rec) + "\n")
+
+
+def _warn_torn(path: Path) -> None:
+    print(f"warning: {path}: dropped a torn last line (the process was killed while writing it)", file=sys.stderr)
 
 
 def read_log(path: Path, merge_steps: bool = True) -> list[dict]:
     """The records; with ``merge_steps`` merged per step (training and validation of one step; a
-    resumed run's re-logged steps keep their latest values)."""
+    resumed run's re-logged steps keep their latest values).
+
+    A torn last line (killed mid-append) is dropped with a warning; damage elsewhere is an
+    error naming the file and line."""
     if not Path(path).is_file():
         return []
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    lines = Path(path).read_bytes().decode("utf-8", errors="replace").splitlines()
+    numbered = [(i, line) for i, line in enumerate(lines, 1) if line.strip()]
+    rows = []
+    for k, (i, line) in enumerate(numbered):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            rec = None
+        if not isinstance(rec, dict):
+            if k == len(numbered) - 1:
+                _warn_torn(Path(path))
+                break
+            raise GGNError(f"{path}:{i}: not a training log record (one JSON object per line)")
+        rows.append(rec)
     if not merge_steps:
         return rows
     by_step: dict[int, dict] = {}
