@@ -18,6 +18,7 @@ from ggn_bench.hands import load_hand
 from ggn_bench.hands.model import HandModel
 from ggn_bench.objects import load_object, object_args
 from ggn_bench.objects.asset import ObjectAsset
+from ggn_bench.objects.sources import is_mesh_path, mesh_path_name
 from ggn_bench.store import RunMeta
 
 
@@ -27,10 +28,15 @@ class AssetUnavailable(GGNError):
 
 @dataclass
 class Assets:
-    """Memoised loaders; keys include what the run built them from (hand source, preset, scale)."""
+    """Memoised loaders; keys include what the run built them from (hand source, preset, scale).
+
+    An object name that is a mesh file path loads only when the user named that file
+    (``report --mesh``): rows come from results folders that may come from elsewhere, and a
+    crafted one must not make the page decompose and embed a file the user never pointed at."""
 
     hands: dict[tuple[str, str | None], HandModel | AssetUnavailable] = field(default_factory=dict)
     objects: dict[tuple[str, str, float | None], ObjectAsset | AssetUnavailable] = field(default_factory=dict)
+    mesh_files: frozenset[str] = frozenset()  # resolved paths the user allowed
 
     def hand(self, name: str, meta: RunMeta) -> HandModel:
         key = (name, meta.hand_source)
@@ -41,6 +47,9 @@ class Assets:
 
     def object(self, name: str, meta: RunMeta) -> ObjectAsset:
         key = (name, meta.object_preset, meta.object_scale)
+        if key not in self.objects and is_mesh_path(name) and mesh_path_name(name) not in self.mesh_files:
+            self.objects[key] = AssetUnavailable(f"object {name}: a mesh file named by the run, not by you; "
+                                                 f"pass --mesh {name} to draw it")
         if key not in self.objects:
             self.objects[key] = _try(
                 lambda: load_object(name, **object_args(meta.object_preset, meta.object_scale, name)),

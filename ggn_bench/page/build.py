@@ -17,6 +17,7 @@ from plotly.offline import get_plotlyjs
 
 from ggn_bench.fileio import atomic_write
 from ggn_bench.hands.names import hand_sort_key
+from ggn_bench.objects.sources import mesh_path_name
 from ggn_bench.page.assets import Assets
 from ggn_bench.page.drill import Drill, draw, make_drill
 from ggn_bench.page.html import CSS, esc, header_html, image, json_script, rate_html, table_html
@@ -76,7 +77,7 @@ def page_trials(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame:
 def build_page(df: pd.DataFrame, metas: Mapping[str, RunMeta], request: PageRequest,
                assets: Assets | None = None) -> tuple[str, PageSummary]:
     """The page's text and what it holds."""
-    assets = assets or Assets()
+    assets = assets or Assets(mesh_files=frozenset(mesh_path_name(str(m)) for m in request.mesh_files))
     trials = page_trials(df, metas)
     tables = build_tables(df, metas)
     plots = plot_images(df, metas) if len(trials) else []

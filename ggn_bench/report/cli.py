@@ -43,6 +43,9 @@ class PageRequest:
     max_3d: int  # 3-D grasp viewers embedded at most
     renders: int  # grasps drawn per drill-down
     max_rendered: int  # drill-downs that get drawings at most
+    # mesh files the user named (--mesh): the only file paths among the rows' object names that the
+    # page may load; a results folder from elsewhere must not make it read files on this machine
+    mesh_files: tuple[Path, ...] = ()
 
 
 # format -> writer of a whole page from the trials, returning the line to print. Empty here: the
@@ -75,6 +78,9 @@ def report_command(
                                               help="html: drill-downs that get drawings at most.")] = 100,
     mix_backends: Annotated[bool, typer.Option("--mix-backends", help="Allow runs of different simulator "
                                                "backends (sapien, maniskill) in one report.")] = False,
+    mesh: Annotated[list[Path] | None, typer.Option("--mesh", help="html: a mesh file the runs name as an object "
+                                                    "that may be loaded and drawn (repeatable; by default none is "
+                                                    "read).")] = None,
 ) -> None:
     """Print the paper's tables (success per hand, finger removal, per object, penetration, diversity)."""
     found = find_runs(runs) if runs else find_runs([DEFAULT_RESULTS], skip=[REFERENCE_RUNS])
@@ -89,7 +95,8 @@ def report_command(
     if not mix_backends:
         refuse_mixed_backends(metas, "report")
     if format.value in PAGE_WRITERS:
-        request = PageRequest(found, out or Path(f"report.{format.value}"), max_3d, renders, max_rendered)
+        request = PageRequest(found, out or Path(f"report.{format.value}"), max_3d, renders, max_rendered,
+                              tuple(mesh or ()))
         typer.echo(PAGE_WRITERS[format.value](df, metas, request), err=True)
     else:
         text = format_tables(build_tables(df, metas), format.value)

@@ -185,3 +185,25 @@ def test_failure_reasons_in_the_protocol_terms() -> None:
     assert failure_reason(pd.Series(base), 0.02) == "the object moved more than the threshold (2 cm) under the perturbation"
     assert failure_reason(pd.Series({**base, "contact_links": 0}), 0.02) == "no hand link touches the object after the squeeze"
     assert failure_reason(pd.Series({**base, "failure": "generator raised X\ntrace"}), 0.02) == "generator raised X"
+
+
+def test_a_mesh_path_in_the_rows_is_not_read_unless_the_user_names_it(reference_subset, tmp_path: Path,
+                                                                       monkeypatch) -> None:
+    """A results folder from elsewhere whose object is a file path on this machine: the page does
+    not load (CoACD, cache, embed) that file; with ``--mesh`` naming it, it does."""
+    import ggn_bench.page.assets as assets_module
+
+    secret = tmp_path / "elsewhere" / "secret.obj"
+    secret.parent.mkdir()
+    trimesh.creation.box([0.05, 0.05, 0.05]).export(secret)
+    df, metas, runs = reference_subset
+    one = df[df["object"] == OBJECTS[0]].head(4).copy()
+    one["object"] = str(secret)
+    loaded: list[str] = []
+    real = assets_module.load_object
+    monkeypatch.setattr(assets_module, "load_object", lambda name, **kw: loaded.append(name) or real(name, **kw))
+    text, summary = build_page(one, metas, PageRequest(runs, tmp_path / "r.html", max_3d=1, renders=1, max_rendered=1))
+    assert loaded == [] and "pass --mesh" in text
+    build_page(one, metas, PageRequest(runs, tmp_path / "r2.html", max_3d=1, renders=1, max_rendered=1,
+                                       mesh_files=(secret,)))
+    assert loaded == [str(secret)]
