@@ -216,8 +216,10 @@ def test_d10_run_takes_scale_for_a_mesh_in_millimetres(capsys, tmp_path):
     assert code == 2 and "--scale 0.001" in one_line_error(err, after_progress=True)
     main([*args, "--scale", "0.001"])
     capsys.readouterr()
-    run = find_runs([tmp_path / "out"])[0]
-    assert load_meta(run).object_scale == 0.001 and len(read_chunks(run)) == 1
+    # the refused first attempt left its own (empty) run folder: take the scaled run by its meta,
+    # not by where its id sorts (ids hash the protocol, which changes with the protocol's fields)
+    scaled = [r for r in find_runs([tmp_path / "out"]) if load_meta(r).object_scale == 0.001]
+    assert len(scaled) == 1 and len(read_chunks(scaled[0])) == 1
     code, err = cli(capsys, "run", "--method", "random", "--hand", "allegro", "--objects", "proc40/mug",
                     "--grasps", "1", "--out", str(tmp_path / "out"), "--scale", "0.001")
     assert code == 2 and "--scale applies to mesh files" in one_line_error(err)
