@@ -10,20 +10,10 @@ import os
 
 import pytest
 
-from ggn_bench.cli import main as cli_main
 from ggn_bench.errors import GGNError
 from ggn_bench.fileio import folder_lock, lock_folder
 from ggn_bench.store import RunMeta, open_run
-
-
-def cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        cli_main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
+from tests.clirun import cli
 
 
 def refused(capsys, *args: str) -> str:

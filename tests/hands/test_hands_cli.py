@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ggn_bench.cli import main
+from tests.clirun import cli
 
 TOY_URDF = """<?xml version="1.0"?>
 <robot name="toy">
@@ -23,15 +23,6 @@ TOY_URDF = """<?xml version="1.0"?>
 </robot>
 """
 
-
-def cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
 
 
 def write(tmp_path: Path, text: str, name: str = "hand.urdf") -> Path:

@@ -10,9 +10,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from ggn_bench.cli import main as cli_main
 from ggn_bench.errors import GGNError
 from ggn_bench.store import TRIAL_SCHEMA, load_meta, load_results, read_chunks
+from tests.clirun import cli
 from tests.report.test_report import FIVE, make_run, per_object
 
 REFERENCE = Path(__file__).resolve().parents[2] / "results" / "reference"
@@ -22,15 +22,6 @@ def allegro(*ks: int) -> dict:
     """allegro on the first ``len(ks)`` objects, ``ks[i]`` of 10 trials successful."""
     return per_object("allegro", list(ks), objects=FIVE[:len(ks)])
 
-
-def cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        cli_main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
 
 
 def one_line(code: int, err: str, *needles: str) -> None:
