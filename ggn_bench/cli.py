@@ -34,6 +34,7 @@ COMMANDS: dict[str, str] = {
     "check": "ggn_bench.report.cli:check_command",
     "verify": "ggn_bench.bench.cli:verify_command",
     "render": "ggn_bench.render.cli:render_command",
+    "metrics": "ggn_bench.metrics.cli:metrics_command",
 }
 
 

@@ -2,10 +2,23 @@
 
 Anything a user can cause (a bad file, an unknown name, a missing dataset) raises a
 ``GGNError`` whose message names the file or the name and the problem in one line. The CLI
-prints that line and exits with code 2; it never shows a traceback for these.
+prints that line and exits with code 2; it never shows a traceback for these. What the user
+should know but that stops nothing is one ``warning:`` line on stderr (:func:`warn_once`).
 """
 
 from __future__ import annotations
+
+import sys
+
+_warned: set[str] = set()
+
+
+def warn_once(message: str) -> None:
+    """``warning: message`` on stderr, once per process (an object or hand loaded again and
+    again is reported the first time only)."""
+    if message not in _warned:
+        _warned.add(message)
+        print(f"warning: {message}", file=sys.stderr)
 
 
 class GGNError(Exception):

@@ -146,7 +146,9 @@ def _mean_over_columns(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
     return np.where(columns > 0, np.where(ok, values, 0.0).sum(axis=1) / np.maximum(columns, 1), np.nan)
 
 
-def _percentile_interval(stats: np.ndarray, confidence: float) -> Interval:
+def percentile_interval(stats: np.ndarray, confidence: float) -> Interval:
+    """The central ``confidence`` percentile interval of bootstrap statistics (non-finite ones,
+    from resamples where the statistic is undefined, left out)."""
     stats = stats[np.isfinite(stats)]
     tail = (1.0 - confidence) / 2.0 * 100.0
     lo, hi = np.percentile(stats, [tail, 100.0 - tail])
@@ -174,7 +176,7 @@ def bootstrap_mean_rate_interval(
     estimate = float(_mean_over_columns(*_column_rates(k, n, np.arange(len(k))[None, :]))[0])
     rng = np.random.default_rng(seed)
     stats = _mean_over_columns(*_column_rates(k, n, rng.integers(0, len(k), size=(n_boot, len(k)))))
-    return (estimate, _percentile_interval(stats, confidence))
+    return (estimate, percentile_interval(stats, confidence))
 
 
 def bootstrap_difference_interval(
@@ -211,4 +213,4 @@ def bootstrap_difference_interval(
         return (math.nan, (-1.0, 1.0))
     rng = np.random.default_rng(seed)
     stats = mean_rate_difference(rng.integers(0, len(ka), size=(n_boot, len(ka))))
-    return (estimate, _percentile_interval(stats, confidence))
+    return (estimate, percentile_interval(stats, confidence))

@@ -8,8 +8,14 @@ the chunks in flight, and a rerun skips every chunk already on disk, so no row i
 
 Layout::
 
-    results/<run_id>/meta.json                      RunMeta (written once, checked on reopen)
-    results/<run_id>/chunks/<hand>/<object>.parquet one chunk = all trials of a (hand, object)
+    results/<run_id>/meta.json                       RunMeta (written once, checked on reopen)
+    results/<run_id>/chunks/<hand>/<object>.parquet  one chunk = all trials of a (hand, object)
+    results/<run_id>/metrics/<hand>/<object>.parquet grasp metrics added later (``ggn-bench metrics``)
+
+The grasp-quality metrics (``METRIC_COLUMNS``, docs/metrics.md) are columns of every row of a
+new run. A run made before them gets them from ``ggn-bench metrics``, which writes a *metrics
+sidecar* per chunk beside the chunks (never touching a chunk); reading a run fills a row's
+missing metrics from its sidecar, matched by grasp index.
 """
 
 from __future__ import annotations
@@ -63,8 +69,21 @@ TRIAL_SCHEMA = pa.schema(
         ("sim_backend", pa.string()),  # SIM_BACKENDS; chunks written before it existed read as "sapien"
         # the exact early exit ended the trial after this many simulator steps (null: every step ran)
         ("stopped_at_step", pa.int64()),
+        # grasp-quality metrics of the grasp as generated (docs/metrics.md); null in chunks made
+        # before them, where a metrics sidecar may hold them (see the module docstring)
+        ("q1", pa.float64()),  # Ferrari-Canny epsilon of the contact wrenches, dimensionless
+        ("dfc", pa.float64()),  # DFC energy: norm of the summed unit normal wrenches
+        ("qp_residual", pa.float64()),  # least net wrench of forces in the cones, per unit normal force
+        ("contact_count", pa.int64()),  # hand links within 2 mm of the object's surface
+        ("contact_distance_mm", pa.float64()),  # mean over fingers of the closest distance, capped at 10 mm
+        ("self_penetration_mm", pa.float64()),  # deepest hand link inside another
+        ("metrics_version", pa.int64()),  # definitions they were computed with (null: no metrics)
     ]
 )
+METRIC_COLUMNS = ("q1", "dfc", "qp_residual", "contact_count", "contact_distance_mm", "self_penetration_mm",
+                  "metrics_version")
+# a metrics sidecar: the metric columns of a chunk's rows, by grasp index
+METRICS_SCHEMA = pa.schema([TRIAL_SCHEMA.field("grasp_index"), *(TRIAL_SCHEMA.field(c) for c in METRIC_COLUMNS)])
 
 
 @dataclass(frozen=True)
@@ -194,6 +213,20 @@ class Run:
         atomic_write(path, sink.getvalue().to_pybytes())
         return path
 
+    def metrics_path(self, hand: str, obj: str) -> Path:
+        """The metrics sidecar of a (hand, object) chunk."""
+        return sidecar_path(self.chunk_path(hand, obj))
+
+    def write_metrics(self, hand: str, obj: str, rows: pd.DataFrame) -> Path:
+        """Write (or replace) the metrics sidecar of one chunk atomically: the chunk is untouched,
+        and a killed writer leaves the old sidecar or none, never half of one."""
+        table = pa.Table.from_pandas(rows[METRICS_SCHEMA.names], schema=METRICS_SCHEMA, preserve_index=False)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        path = self.metrics_path(hand, obj)
+        atomic_write(path, sink.getvalue().to_pybytes())
+        return path
+
     def read(self) -> pd.DataFrame:
         return read_chunks(self.path, self.meta.protocol_hash)
 
@@ -278,23 +311,82 @@ def read_chunks(run_dir: Path, protocol_hash: str | None = None) -> pd.DataFrame
 
     Every row says which protocol judged it; a chunk whose rows name another protocol than the
     run's (``protocol_hash``, by default read from its meta.json) is an error naming the chunk,
-    so rows of two protocols never pass as one run."""
+    so rows of two protocols never pass as one run. Rows without grasp metrics take them from
+    the chunk's metrics sidecar, where ``ggn-bench metrics`` wrote one."""
     if protocol_hash is None and (Path(run_dir) / "meta.json").is_file():
         protocol_hash = load_meta(run_dir).protocol_hash
-    files = sorted((Path(run_dir) / "chunks").glob("*/*.parquet"))
     frames = []
-    for f in files:
-        try:
-            frames.append(pq.read_table(f, schema=TRIAL_SCHEMA).to_pandas())
-        except Exception as exc:  # pyarrow raises several types for damaged files
-            raise GGNError(f"{f}: unreadable results chunk ({exc}); delete it and rerun to redo it") from None
+    for f in chunk_files(run_dir):
+        frames.append(read_chunk(f))
+        _check_pair(f, frames[-1])
         if protocol_hash is not None:
             _check_protocol(f, frames[-1], protocol_hash)
+        frames[-1] = with_sidecar_metrics(f, frames[-1])
     if not frames:
         return TRIAL_SCHEMA.empty_table().to_pandas()
     df = pd.concat(frames, ignore_index=True)
     df["sim_backend"] = df["sim_backend"].fillna(DEFAULT_SIM_BACKEND)  # chunks from before it was recorded
     return df
+
+
+def chunk_files(run_dir: Path) -> list[Path]:
+    """The run's chunk files, sorted (hand folder, then object)."""
+    return sorted((Path(run_dir) / "chunks").glob("*/*.parquet"))
+
+
+def read_chunk(chunk: Path) -> pd.DataFrame:
+    """One chunk's rows as stored (no sidecar); a damaged chunk is an error naming the file."""
+    try:
+        return pq.read_table(chunk, schema=TRIAL_SCHEMA).to_pandas()
+    except Exception as exc:  # pyarrow raises several types for damaged files
+        raise GGNError(f"{chunk}: unreadable results chunk ({exc}); delete it and rerun to redo it") from None
+
+
+def sidecar_path(chunk: Path) -> Path:
+    """``<run>/metrics/<hand>/<object>.parquet`` of ``<run>/chunks/<hand>/<object>.parquet``."""
+    chunk = Path(chunk)
+    return chunk.parents[2] / "metrics" / chunk.parent.name / chunk.name
+
+
+def read_sidecar(chunk: Path) -> pd.DataFrame | None:
+    """The metrics sidecar of a chunk (None when there is none); a damaged one is an error
+    naming it, since the run's metrics would silently go missing."""
+    path = sidecar_path(chunk)
+    if not path.is_file():
+        return None
+    try:
+        return pq.read_table(path, schema=METRICS_SCHEMA).to_pandas()
+    except Exception as exc:  # pyarrow raises several types for damaged files
+        raise GGNError(f"{path}: unreadable metrics sidecar ({exc}); delete it and run `ggn-bench metrics` "
+                       f"on the run to redo it") from None
+
+
+def with_sidecar_metrics(chunk: Path, rows: pd.DataFrame) -> pd.DataFrame:
+    """``rows`` of ``chunk`` with the metrics its sidecar holds for rows that have none."""
+    side = read_sidecar(chunk)
+    if side is None:
+        return rows
+    if sorted(side["grasp_index"]) != sorted(rows["grasp_index"]):
+        raise GGNError(f"{sidecar_path(chunk)}: its grasp indices do not match {chunk}; delete it and run "
+                       f"`ggn-bench metrics` on the run to redo it")
+    need = rows["metrics_version"].isna().to_numpy()
+    if not need.any():
+        return rows
+    filled = side.set_index("grasp_index").loc[rows["grasp_index"]]
+    out = rows.copy()
+    for col in METRIC_COLUMNS:
+        out[col] = out[col].where(~need, filled[col].to_numpy())
+    return out
+
+
+def _check_pair(chunk: Path, rows: pd.DataFrame) -> None:
+    """A chunk holds the trials of the (hand, object) its path names, and only those: rows
+    edited or copied into another chunk would otherwise count under the wrong pair."""
+    names = {(slug(str(h)), slug(str(o))) for h, o in zip(rows["hand"], rows["object"])}
+    if names - {(chunk.parent.name, chunk.stem)}:
+        found = ", ".join(f"{h}/{o}" for h, o in sorted({(str(h), str(o)) for h, o in zip(rows["hand"], rows["object"])}))
+        raise GGNError(f"{chunk}: its rows are trials of {found}, not of the pair its path names "
+                       f"({chunk.parent.name}/{chunk.stem}); the chunk was edited or moved: delete it and rerun")
 
 
 def _check_protocol(chunk: Path, rows: pd.DataFrame, protocol_hash: str) -> None:

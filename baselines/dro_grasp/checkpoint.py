@@ -45,7 +45,7 @@ class DROCheckpointInfo(CheckpointInfo):
 
 def model_from_doc(doc: dict[str, Any], path: Path) -> DROGraspNet:
     """The network of a project checkpoint dict, with every config or weight mismatch named."""
-    return FORMAT.model(doc, path, DROConfig.from_dict, DROGraspNet)
+    return FORMAT.model(doc, path, DROConfig, DROGraspNet)
 
 
 def load_model(path: Path | str) -> tuple[DROGraspNet, DROCheckpointInfo]:

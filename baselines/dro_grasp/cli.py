@@ -11,9 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
-import typer
-
 from baselines.dro_grasp.config import DROTrainConfig
+from ggn_bench.ranges import COUNT, STEPS, number_option
 from ggn_bench.training.options import TrainOptions, train_options
 
 __all__ = ["DEFAULTS", "DROTrainConfig", "train_command"]
@@ -33,12 +32,12 @@ PROGRESS = {"val_total": "step {step:6d}  held-out loss {val_total:.4f}  D {val_
 @train_options(DEFAULTS, help={"steps": "Stage-2 optimiser steps."})
 def train_command(
     opts: TrainOptions,
-    batch: Annotated[int | None, typer.Option("--batch", min=1, help=(
+    batch: Annotated[int | None, number_option("--batch", range=COUNT, help=(
         "Samples per step (default: the budget's, upstream's 8 per GPU)."))] = None,
-    pretrain_steps: Annotated[int, typer.Option("--pretrain-steps", min=0, help=(
+    pretrain_steps: Annotated[int, number_option("--pretrain-steps", range=STEPS, help=(
         "Stage-1 contrastive steps on the robot encoder first (0: skipped, the encoder trains in stage 2)."))] = (
         DEFAULTS.pretrain_steps),
-    val_batches: Annotated[int, typer.Option("--val-batches", min=1, help="Held-out batches per validation.")] = (
+    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help="Held-out batches per validation.")] = (
         DEFAULTS.val_batches),
 ) -> None:
     """Train the DRO-Grasp baseline (stage 2: KL + D + SE(3) + depth) on annotated grasps."""

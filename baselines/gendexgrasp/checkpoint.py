@@ -24,6 +24,7 @@ from ggn_bench.training.checkpoint_io import (
     CheckpointInfo,
     UpstreamFile,
     bare_state_dict,
+    config_from_doc,
 )
 
 FORMAT = CheckpointFormat("GenDexGrasp", "gendexgrasp-checkpoint", 1, "gendex_config")
@@ -36,10 +37,7 @@ class GenDexCheckpointInfo(CheckpointInfo):
 
 
 def _model_from_doc(doc: dict[str, Any], path: Path) -> PointNetCVAE:
-    try:
-        cfg = GenDexConfig.from_dict(doc["gendex_config"])
-    except (ValueError, TypeError, KeyError) as exc:
-        raise GGNError(f"{path}: incompatible GenDexGrasp config: {exc}") from None
+    cfg = config_from_doc(doc["gendex_config"], path, "gendex_config", "GenDexGrasp", GenDexConfig)
     model = PointNetCVAE(cfg)
     try:
         load_upstream_state_dict(model, doc["model"])

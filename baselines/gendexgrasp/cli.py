@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from baselines.gendexgrasp.config import GenDexTrainConfig
+from ggn_bench.ranges import COUNT, number_option
 from ggn_bench.training.options import TrainOptions, train_options
 
 __all__ = ["DEFAULTS", "GenDexTrainConfig", "train_command"]
@@ -33,11 +34,11 @@ PROGRESS = {"message": "{message}",
     "val_objects": "Hold out this many objects: held-out recon after every epoch, best epoch in best.pt."})
 def train_command(
     opts: TrainOptions,
-    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Epochs (default: the budget's).")] = None,
-    batch: Annotated[int | None, typer.Option("--batch", min=1, help="Batch size (default: upstream's 128).")] = None,
+    epochs: Annotated[int | None, number_option("--epochs", range=COUNT, help="Epochs (default: the budget's).")] = None,
+    batch: Annotated[int | None, number_option("--batch", range=COUNT, help="Batch size (default: upstream's 128).")] = None,
     cache_dir: Annotated[Path | None, typer.Option("--cache-dir", help=(
         "Contact-map cache (default OUT/cmap_cache); shareable between runs."))] = None,
-    max_grasps_per_pair: Annotated[int | None, typer.Option("--max-grasps-per-pair", min=1, help=(
+    max_grasps_per_pair: Annotated[int | None, number_option("--max-grasps-per-pair", range=COUNT, help=(
         "Use only the first K grasps of every (hand, object) pair (smoke runs)."))] = None,
 ) -> None:
     """Train the GenDexGrasp CMap-CVAE on contact maps of annotated grasps."""

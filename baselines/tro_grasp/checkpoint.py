@@ -37,7 +37,7 @@ class TROCheckpointInfo(CheckpointInfo):
 
 def model_from_doc(doc: dict[str, Any], path: Path) -> TROGraspNet:
     """The network of a project checkpoint dict, every config or weight mismatch named."""
-    return FORMAT.model(doc, path, TROConfig.from_dict, TROGraspNet)
+    return FORMAT.model(doc, path, TROConfig, TROGraspNet)
 
 
 def load_model(path: Path | str) -> tuple[TROGraspNet, TROCheckpointInfo]:

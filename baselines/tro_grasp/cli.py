@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from baselines.tro_grasp.config import TROTrainConfig
+from ggn_bench.ranges import COUNT, STEPS, number_option
 from ggn_bench.training.options import TrainOptions, train_options
 
 __all__ = ["DEFAULTS", "TROTrainConfig", "train_command"]
@@ -32,10 +33,10 @@ PROGRESS = {"val_total": "step {step:6d}  held-out loss {val_total:.4f}",
 @train_options(DEFAULTS, help={"steps": "Diffusion optimiser steps."})
 def train_command(
     opts: TrainOptions,
-    vqvae_steps: Annotated[int, typer.Option("--vqvae-steps", min=0, help=(
+    vqvae_steps: Annotated[int, number_option("--vqvae-steps", range=STEPS, help=(
         "VQ-VAE pretraining steps, run first (upstream's vqvae.ckpt is not published)."))] = DEFAULTS.vqvae_steps,
-    batch: Annotated[int | None, typer.Option("--batch", min=1, help="Samples per step (default: the budget's).")] = None,
-    val_batches: Annotated[int, typer.Option("--val-batches", min=1, help="Held-out batches per validation.")] = (
+    batch: Annotated[int | None, number_option("--batch", range=COUNT, help="Samples per step (default: the budget's).")] = None,
+    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help="Held-out batches per validation.")] = (
         DEFAULTS.val_batches),
     device: Annotated[str, typer.Option("--device", help=(
         "cpu, cuda[:N] or auto (training only; the draws stay on the CPU generator)."))] = DEFAULTS.device,

@@ -4,8 +4,8 @@
 ``WorkerPool(workers)`` is the current process (``workers <= 1``: same results, easier to
 debug and profile) or a spawn pool whose workers run one torch thread, ignore Ctrl-C (the
 parent handles it and keeps what is written) and die with the parent (a killed runner leaves
-no orphan simulating on). Workers may send progress events (``send_event``); the parent
-drains them into its callback. Resume is the caller's: each grid skips the pairs its store
+no orphan simulating on). Jobs may send progress events (``bench.events.send_event``); the parent
+drains them into its callback (``bench.events``). Resume is the caller's: each grid skips the pairs its store
 already has, and writes a pair atomically when it ends.
 
 ``make_executor(name, ...)`` picks the executor by name: ``process`` (this pool) or ``ray``
@@ -27,12 +27,10 @@ from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any, Protocol
 
+from ggn_bench.bench.events import Event, events_to, set_sink
 from ggn_bench.errors import GGNError
 
-Event = dict[str, Any]
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-_EVENTS: Any = None  # where send_event puts events: the parent's queue (worker) or callback (inline)
 
 
 def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
@@ -58,21 +56,10 @@ def exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
 def _worker_init(parent_pid: int, events: Any) -> None:
     import torch
 
-    global _EVENTS
     exit_with_parent(parent_pid)
     torch.set_num_threads(1)  # one process per core: intra-op threads only fight the simulator
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-    _EVENTS = events
-
-
-def send_event(event: Event) -> None:
-    """Report progress from inside a job (a no-op where nobody listens)."""
-    if _EVENTS is None:
-        return
-    if callable(_EVENTS):
-        _EVENTS(event)
-    else:
-        _EVENTS.put(event)
+    set_sink(events)
 
 
 class WorkerPool:
@@ -111,15 +98,12 @@ class WorkerPool:
         """``fn(*args)`` as a future; in this process it runs now (its exception goes to the future)."""
         if self._pool is not None:
             return self._pool.submit(fn, *args)
-        global _EVENTS
         fut: Future = Future()
-        before, _EVENTS = _EVENTS, self.emit
-        try:
-            fut.set_result(fn(*args))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future
-            fut.set_exception(exc)
-        finally:
-            _EVENTS = before
+        with events_to(self.emit):
+            try:
+                fut.set_result(fn(*args))
+            except BaseException as exc:  # noqa: BLE001 - delivered through the future
+                fut.set_exception(exc)
         return fut
 
     def drain(self) -> None:

@@ -61,15 +61,12 @@ def grid_job(events: Any, fn: Callable[..., Any], *args: Any) -> Any:
     import numpy as np
     import torch
 
-    from ggn_bench.bench import grid
+    from ggn_bench.bench.events import events_to
 
     torch.set_num_threads(1)
     args = tuple(np.array(a) if isinstance(a, np.ndarray) and not a.flags.writeable else a for a in args)
-    before, grid._EVENTS = grid._EVENTS, events
-    try:
+    with events_to(events):
         return fn(*args)
-    finally:
-        grid._EVENTS = before
 
 
 def check_reachable(address: str) -> None:

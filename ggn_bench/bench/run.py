@@ -32,6 +32,7 @@ from ggn_bench.bench.provenance import git_commit, machine_facts, package_versio
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch, problems
 from ggn_bench.generators.registry import create_generator, option_defaults
+from ggn_bench.metrics.columns import missing_metrics
 from ggn_bench.sim.protocol import Protocol
 from ggn_bench.store import (
     DEFAULT_PRESET,
@@ -65,6 +66,9 @@ class RunConfig:
     executor: str = "process"  # or "ray" (bench.ray_executor); not part of the run: the rows are the same
     ray_address: str | None = None  # a Ray cluster (--executor ray); None: a local Ray instance
     sim_backend: str = DEFAULT_SIM_BACKEND  # SIM_BACKENDS: the simulator of every trial (recorded)
+    # the grasp-quality metrics of each grasp, computed in the simulation workers (docs/metrics.md);
+    # not part of the run: without them the rows have none, and ``ggn-bench metrics`` adds them
+    grasp_metrics: bool = True
 
     def validate(self) -> None:
         """Refuse a configuration that would run but mean something else than asked."""
@@ -223,23 +227,39 @@ def make_evaluator(sim_backend: str, hand, obj, protocol: Protocol):
 
 
 def simulate_job(hand_name: str, hand_source: str | None, obj_name: str, load_args: dict, protocol: dict,
-                 q: np.ndarray, root_T: np.ndarray, sim_backend: str = DEFAULT_SIM_BACKEND) -> list[dict]:
-    """Run trials in this process (a worker or the main one); returns TrialResult dicts."""
-    import dataclasses
-
+                 q: np.ndarray, root_T: np.ndarray, sim_backend: str = DEFAULT_SIM_BACKEND,
+                 grasp_metrics: bool = True) -> list[dict]:
+    """Run trials in this process (a worker or the main one); returns TrialResult dicts, with
+    the grasp metrics' columns when ``grasp_metrics``."""
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object
 
     key = (hand_name, hand_source, obj_name, tuple(sorted(load_args.items())),
            tuple(sorted((k, str(v)) for k, v in protocol.items())), sim_backend)
-    ev = _WORKER_CACHE.get(key)
-    if ev is None:
+    pair = _WORKER_CACHE.get(key)
+    if pair is None:
         hand = load_hand(hand_name, Path(hand_source) if hand_source else None)
         obj = load_object(obj_name, **load_args)
-        ev = make_evaluator(sim_backend, hand, obj, Protocol.from_dict(protocol))
+        pair = (make_evaluator(sim_backend, hand, obj, Protocol.from_dict(protocol)), hand, obj)
         _WORKER_CACHE.clear()  # one (hand, object) at a time keeps worker memory flat
-        _WORKER_CACHE[key] = ev
-    return [dataclasses.asdict(r) for r in ev.run(q, root_T)]
+        _WORKER_CACHE[key] = pair
+    ev, hand, obj = pair
+    trials = [dataclasses.asdict(r) for r in ev.run(q, root_T)]
+    if not grasp_metrics:
+        return trials
+    return [{**t, **m} for t, m in zip(trials, _metrics_of(hand, obj, protocol["friction"], q, root_T), strict=True)]
+
+
+def _metrics_of(hand, obj, friction: float, q: np.ndarray, root_T: np.ndarray) -> list[dict]:
+    """The grasp metrics' columns of each grasp. A metric must never fail a trial: where they
+    cannot be computed the row has none (``metrics_version`` null), and ``ggn-bench metrics``
+    computes them later, reporting the reason."""
+    from ggn_bench.metrics.evaluate import GraspMetricsEvaluator
+
+    try:
+        return [dataclasses.asdict(m) for m in GraspMetricsEvaluator(hand, obj, friction).evaluate(q, root_T)]
+    except Exception:  # see the docstring: the trials stand, their metrics are left for later
+        return [missing_metrics()] * len(q)
 
 
 def _simulator_failure(reason: str) -> dict:
@@ -272,6 +292,7 @@ def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: fl
             "failure": reasons[i] if reasons[i] is not None else (s.get("failure") if s else None),
             "sim_backend": cfg.sim_backend,
             "stopped_at_step": s.get("stopped_at_step") if s else None,
+            **{col: (s or {}).get(col, missing) for col, missing in missing_metrics().items()},
         })
     return pd.DataFrame.from_records(records, columns=TRIAL_SCHEMA.names)
 
@@ -289,7 +310,7 @@ def _submit_trials(executor: Executor, cfg: RunConfig, hand, obj_name: str, batc
         futures.append((idx, executor.submit(
             simulate_job, hand.name, str(cfg.hand_source) if cfg.hand_source else None, obj_name,
             _object_args(cfg, obj_name), cfg.protocol.to_dict(), np.asarray(batch.q)[idx], root_T[idx],
-            cfg.sim_backend)))
+            cfg.sim_backend, cfg.grasp_metrics)))
     return futures
 
 

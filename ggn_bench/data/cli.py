@@ -15,6 +15,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from ggn_bench.hands.names import TRAINING_HANDS
+from ggn_bench.ranges import COUNT, SEED, STEPS, Range, number_option
 
 app = typer.Typer(help="Grasp datasets: synthesize (any hand), import CMapDataset, statistics.",
                   no_args_is_help=True, add_completion=False)
@@ -23,14 +24,16 @@ LOG_EVERY_S = 60.0  # plain progress lines when stderr is a file (nohup, CI logs
 
 
 def with_start_options(cfg, items: list[str] | None):
-    """``cfg`` with ``--start-opt`` items added to its start generator's options."""
+    """``cfg`` with ``--start-opt`` items added to its start generator's options, checked against
+    what the generator takes now: it is built later, in the workers, when work has begun."""
     if not items:
         return cfg
-    from ggn_bench.generators.registry import parse_options
+    from ggn_bench.generators.registry import checked_options, parse_options
 
     if cfg.start_method is None:
         raise typer.BadParameter("--start-opt applies only to a recipe that starts from a generator ('learned')")
-    return dataclasses.replace(cfg, start_options={**cfg.start_options, **parse_options(items, "--start-opt")})
+    options = checked_options(cfg.start_method, {**cfg.start_options, **parse_options(items, "--start-opt")})
+    return dataclasses.replace(cfg, start_options=options)
 
 
 def _log_line(state: dict, elapsed: float) -> None:
@@ -66,14 +69,14 @@ def synth_command(
     hands: Annotated[str, typer.Option("--hands", help="Hand name, comma list, 'base' or 'all'.")],
     objects: Annotated[str, typer.Option("--objects", help="Object set(s) or names, comma list (e.g. proc-train:40,gso-train).")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder (created; resumed if it exists).")],
-    per_object: Annotated[int, typer.Option("--per-object", "-n", min=1, help="Validated grasps wanted per (hand, object).")] = 100,
-    workers: Annotated[int, typer.Option("--workers", "-j", min=1, help="Worker processes (one pair each, one torch thread).")] = 1,
-    seed: Annotated[int, typer.Option("--seed")] = 0,
+    per_object: Annotated[int, number_option("--per-object", "-n", range=COUNT, help="Validated grasps wanted per (hand, object).")] = 100,
+    workers: Annotated[int, number_option("--workers", "-j", range=COUNT, help="Worker processes (one pair each, one torch thread).")] = 1,
+    seed: Annotated[int, number_option("--seed", range=SEED)] = 0,
     recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser), 'learned' (fast, started from a generator's grasps) or 'dexgraspnet' (150 steps).")] = "fast",
     start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value, e.g. checkpoint=PATH (repeatable).")] = None,
-    batch: Annotated[int, typer.Option("--batch", min=1, help="Candidates optimised per round.")] = 128,
-    steps: Annotated[int | None, typer.Option("--steps", min=0, help="Annealing steps per round.")] = None,
-    max_rounds: Annotated[int, typer.Option("--max-rounds", min=1, help="Rounds per pair before giving up on the count.")] = 8,
+    batch: Annotated[int, number_option("--batch", range=COUNT, help="Candidates optimised per round.")] = 128,
+    steps: Annotated[int | None, number_option("--steps", range=STEPS, help="Annealing steps per round.")] = None,
+    max_rounds: Annotated[int, number_option("--max-rounds", range=COUNT, help="Rounds per pair before giving up on the count.")] = 8,
     contact_rule: Annotated[str, typer.Option("--contact-rule", help="Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger).")] = "any",
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
@@ -138,8 +141,8 @@ def bench_command(
     start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value (repeatable).")] = None,
     hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = ",".join(TRAINING_HANDS),
     objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
-    per_object: Annotated[int, typer.Option("--per-object", "-n", min=1)] = 30,
-    workers: Annotated[int, typer.Option("--workers", "-j", min=1)] = 2,
+    per_object: Annotated[int, number_option("--per-object", "-n", range=COUNT)] = 30,
+    workers: Annotated[int, number_option("--workers", "-j", range=COUNT)] = 2,
     out: Annotated[Path | None, typer.Option("--out", help="Keep the datasets here (default: a temporary folder).")] = None,
     as_json: Annotated[Path | None, typer.Option("--json", help="Also write the rows to this JSON file.")] = None,
 ) -> None:
@@ -218,7 +221,7 @@ def import_cmap_command(
     path: Annotated[Path, typer.Argument(help="CMapDataset file, e.g. cmap_dataset.pt.")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder to write.")],
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Folder with the reference hand URDFs (default: GGN_HAND_SOURCE or ../shared/data/hands).")] = None,
-    tolerance_mm: Annotated[float, typer.Option("--tolerance-mm", help="Max FK disagreement per link.")] = 1.0,
+    tolerance_mm: Annotated[float, number_option("--tolerance-mm", range=Range(0, low_open=True, unit="millimetres"), help="Max FK disagreement per link.")] = 1.0,
 ) -> None:
     """Convert CMapDataset grasps to this benchmark's palm pose + joints, verified by FK."""
     from ggn_bench.data.cmap import import_cmap

@@ -22,7 +22,8 @@ from typing import Any
 
 import pandas as pd
 
-from ggn_bench.bench.grid import check_executor, make_executor, send_event
+from ggn_bench.bench.events import send_event
+from ggn_bench.bench.grid import check_executor, make_executor
 from ggn_bench.bench.provenance import git_commit, package_versions
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.data.synth import PairReport, SynthConfig, synthesize_pair

@@ -18,6 +18,7 @@ from typing import Any
 
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.base import Generator
+from ggn_bench.ranges import FINITE
 
 ENTRY_POINT_GROUP = "ggn_bench.generators"
 
@@ -63,17 +64,28 @@ def parse_options(items: list[str], flag: str = "--opt") -> dict[str, Any]:
     return out
 
 
-def create_generator(name: str, **options: Any) -> Generator:
-    """A generator by registered name, or by ``package.module:Class`` for quick experiments."""
+def _factory(name: str) -> tuple[str, Callable[..., Generator]]:
+    """(where it comes from, the factory) of a registered method or a ``package.module:Class``."""
     methods = available_methods()
     if name not in methods and ":" in name:
         methods[name] = name
     if name not in methods:
         raise GGNError(f"unknown method '{name}'; available: {', '.join(sorted(methods))}")
     try:
-        factory = _load(methods[name])
+        return methods[name], _load(methods[name])
     except (ImportError, AttributeError) as exc:
         raise GGNError(f"method '{name}': cannot import {methods[name]} ({exc})") from None
+
+
+def checked_options(name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` of method ``name`` as :func:`check_options` leaves them, without building the
+    generator (no checkpoint is loaded): for a command that builds it later, in its workers."""
+    return check_options(name, _factory(name)[1], options)
+
+
+def create_generator(name: str, **options: Any) -> Generator:
+    """A generator by registered name, or by ``package.module:Class`` for quick experiments."""
+    target, factory = _factory(name)
     options = check_options(name, factory, options)
     try:
         gen = factory(**options)
@@ -82,7 +94,7 @@ def create_generator(name: str, **options: Any) -> Generator:
     except (TypeError, ValueError) as exc:
         raise GGNError(f"method '{name}': bad options {options} ({exc})") from None
     if not isinstance(gen, Generator):
-        raise GGNError(f"method '{name}' ({methods[name]}) does not implement the Generator interface")
+        raise GGNError(f"method '{name}' ({target}) does not implement the Generator interface")
     return gen
 
 
@@ -120,7 +132,7 @@ def _parameters(factory: Callable[..., Any]) -> tuple[dict[str, inspect.Paramete
 def _expected_types(parameter: inspect.Parameter, hint: Any) -> tuple[type, ...] | None:
     """The scalar types an option accepts (None: anything), from its annotation or default."""
     if hint is not None:
-        args = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
+        args = _union_args(hint)
         scalars = tuple(a for a in args if a in (bool, int, float, str))
         if scalars and len(scalars) + (type(None) in args) == len(args):
             return scalars + ((type(None),) if type(None) in args else ())
@@ -131,8 +143,44 @@ def _expected_types(parameter: inspect.Parameter, hint: Any) -> tuple[type, ...]
     return (type(default),) if type(default) in (bool, int, float, str) else None
 
 
+def _union_args(hint: Any) -> tuple[Any, ...]:
+    return typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
+
+
+def _fixed_tuple(hint: Any) -> tuple[tuple[type, ...], bool] | None:
+    """(element types, whether None is allowed too) of an option annotated ``tuple[float, float]``
+    (``| None``): a value of that many numbers, none ignored; None for any other annotation."""
+    if hint is None:
+        return None
+    args = _union_args(hint)
+    tuples = [a for a in args if typing.get_origin(a) is tuple]
+    if len(tuples) != 1 or len(tuples) + (type(None) in args) != len(args):
+        return None
+    items = typing.get_args(tuples[0])
+    if not items or Ellipsis in items or not all(t in (bool, int, float, str) for t in items):
+        return None
+    return items, type(None) in args
+
+
+def _coerce_tuple(method: str, key: str, value: Any, items: tuple[type, ...], optional: bool) -> Any:
+    """``value`` (a YAML list) as a tuple of exactly ``len(items)`` values of their types."""
+    if value is None and optional:
+        return None
+    if not isinstance(value, list | tuple) or len(value) != len(items):
+        names = ", ".join(_WANT[t] for t in items)
+        raise GGNError(f"method '{method}': --opt {key}={value!r}: expected a list of {len(items)} values "
+                       f"({names}, e.g. {key}=[{','.join(['...'] * len(items))}])")
+    return tuple(_coerce(method, f"{key}[{i}]", v, (t,)) for i, (v, t) in enumerate(zip(value, items, strict=True)))
+
+
+_WANT = {bool: "true/false", int: "an integer", float: "a number", str: "a string", type(None): "null"}
+
+
 def _coerce(method: str, key: str, value: Any, types: tuple[type, ...]) -> Any:
-    """``value`` (as parsed from ``--opt key=value``) as one of ``types``, or a clear error."""
+    """``value`` (as parsed from ``--opt key=value``) as one of ``types``, or a clear error.
+    A number must be finite: YAML reads ``.nan`` and ``.inf``, and no option means them."""
+    if isinstance(value, float) and (int in types or float in types):
+        FINITE.check(f"method '{method}': --opt {key}", value)
     if value is None and type(None) in types:
         return None
     if isinstance(value, bool):
@@ -146,15 +194,15 @@ def _coerce(method: str, key: str, value: Any, types: tuple[type, ...]) -> Any:
         return int(value)
     elif str in types and isinstance(value, str | int | float):
         return str(value)
-    want = " or ".join({bool: "true/false", int: "an integer", float: "a number", str: "a string",
-                        type(None): "null"}[t] for t in types)
+    want = " or ".join(_WANT[t] for t in types)
     raise GGNError(f"method '{method}': --opt {key}={value!r}: expected {want}")
 
 
 def check_options(method: str, factory: Callable[..., Any], options: dict[str, Any]) -> dict[str, Any]:
     """Refuse an ``--opt`` the method does not take (a typo would silently change nothing but
-    the run id) and one of the wrong type; returns the options with numbers as declared
-    (``standoff=1`` -> 1.0 for a float option)."""
+    the run id) and one of the wrong type or size (a ``tuple[float, float]`` option takes
+    exactly two numbers); returns the options with numbers as declared (``standoff=1`` -> 1.0
+    for a float option, a list as a tuple)."""
     named, takes_any, hints = _parameters(factory)
     out = {}
     for key, value in options.items():
@@ -168,6 +216,10 @@ def check_options(method: str, factory: Callable[..., Any], options: dict[str, A
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise GGNError(f"method '{method}': unknown option '{key}'{hint} "
                            f"(it takes: {', '.join(known) if known else 'no options'})")
+        fixed = _fixed_tuple(hints.get(key))
+        if fixed is not None:
+            out[key] = _coerce_tuple(method, key, value, *fixed)
+            continue
         types = _expected_types(parameter, hints.get(key))
         out[key] = value if types is None else _coerce(method, key, value, types)
     return out

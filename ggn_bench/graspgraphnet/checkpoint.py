@@ -19,7 +19,9 @@ from ggn_bench.graspgraphnet.config import ModelConfig
 from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.training.checkpoint_io import CheckpointFormat
 
-FORMAT = CheckpointFormat("GraspGraphNet", "graspgraphnet-checkpoint", 1, "model_config", what="checkpoint")
+# loading reads the hands (check_hand), the data hash and the step of every checkpoint
+FORMAT = CheckpointFormat("GraspGraphNet", "graspgraphnet-checkpoint", 1, "model_config", what="checkpoint",
+                          required=("hands", "data_hash", "step"))
 header, read_checkpoint, save_checkpoint, export_checkpoint = FORMAT.header, FORMAT.read, FORMAT.save, FORMAT.export
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "graspgraphnet.pt"
 
@@ -42,7 +44,7 @@ class CheckpointInfo:
 
 def build_model(doc: dict[str, Any], path: Path) -> GraspGraphNet:
     """The model of a checkpoint dict, with every config or weight mismatch named."""
-    return FORMAT.model(doc, path, ModelConfig.from_dict, GraspGraphNet, method="model")
+    return FORMAT.model(doc, path, ModelConfig, GraspGraphNet, method="model")
 
 
 def load_checkpoint(path: Path | str | None = None) -> tuple[GraspGraphNet, CheckpointInfo]:

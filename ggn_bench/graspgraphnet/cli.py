@@ -13,6 +13,7 @@ import typer
 from rich.console import Console
 
 from ggn_bench.graspgraphnet.config import TrainConfig
+from ggn_bench.ranges import COUNT, FRACTION, POSITIVE, Range, number_option
 from ggn_bench.training.options import TrainOptions, train_options
 
 # the option defaults below are read from here, so the CLI and the dataclass cannot disagree
@@ -40,20 +41,20 @@ def train(cfg: TrainConfig, resume: bool, ship: Path | None = None) -> None:
 @train_options(DEFAULTS, omit=("budget",), help={"steps": "Total optimiser steps (cosine schedule length)."})
 def train_command(
     opts: TrainOptions,
-    objects_per_batch: Annotated[int, typer.Option("--objects-per-batch")] = DEFAULTS.objects_per_batch,
-    grasps_per_object: Annotated[int, typer.Option("--grasps-per-object")] = DEFAULTS.grasps_per_object,
-    lr: Annotated[float, typer.Option("--lr")] = DEFAULTS.lr,
+    objects_per_batch: Annotated[int, number_option("--objects-per-batch", range=COUNT)] = DEFAULTS.objects_per_batch,
+    grasps_per_object: Annotated[int, number_option("--grasps-per-object", range=COUNT)] = DEFAULTS.grasps_per_object,
+    lr: Annotated[float, number_option("--lr", range=POSITIVE, help="Peak learning rate.")] = DEFAULTS.lr,
     bf16: Annotated[bool, typer.Option("--bf16", help="bf16 autocast (FK and geometry stay fp32).")] = DEFAULTS.bf16,
     device: Annotated[str, typer.Option("--device", help="auto (CUDA when available), cpu, cuda, ...")] = DEFAULTS.device,
     no_cross_attention: Annotated[bool, typer.Option("--no-cross-attention", help="Ablation.")] = False,
     no_world_edges: Annotated[bool, typer.Option("--no-world-edges", help="Ablation.")] = False,
     direct_regression: Annotated[bool, typer.Option("--direct-regression", help="Ablation: one-pass x1 - x0.")] = False,
-    cone_deg: Annotated[float, typer.Option("--cone-deg", help=(
+    cone_deg: Annotated[float, number_option("--cone-deg", range=Range(0, 180, unit="degrees"), help=(
         "x0 approach within this angle of a target's (180: uniform on the sphere, as at inference)."))] = DEFAULTS.cone_deg,
-    rollout_fraction: Annotated[float, typer.Option("--rollout-fraction", min=0.0, max=1.0, help=(
+    rollout_fraction: Annotated[float, number_option("--rollout-fraction", range=FRACTION, help=(
         "Not in the paper: this share of samples starts from the model's own Euler states "
         "(see --rollout-steps) and learns to reach x1 from there."))] = DEFAULTS.rollout_fraction,
-    rollout_steps: Annotated[int, typer.Option("--rollout-steps", min=2, help=(
+    rollout_steps: Annotated[int, number_option("--rollout-steps", range=Range(2), help=(
         "Euler steps of the sampler whose states --rollout-fraction trains on."))] = DEFAULTS.rollout_steps,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:

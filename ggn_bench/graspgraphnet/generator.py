@@ -10,7 +10,9 @@ Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``step
 default 3), ``static_world_edges``, ``refine`` (contact refinement of the final grasps,
 ``ggn_bench/contact/refine.py``; timed with the generation; off in the published method),
 ``threads`` (torch threads during ``generate``, default 1: intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
-caller's setting is restored afterwards), ``allow_unseen_hands``; and
+caller's setting is restored afterwards), ``allow_unseen_hands``, ``standoff`` (``[low, high]``
+metres beyond the object's extent where the flow starts; default: the checkpoint's training
+value); and
 ``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
 checkpoint was trained (they select a separately trained ablation checkpoint, they cannot
 switch a module off in a trained one).
@@ -36,11 +38,24 @@ from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
 from ggn_bench.hands.model import HandModel
+from ggn_bench.ranges import COUNT, Range
 
 GENERATOR_VERSION = "1"
+STANDOFF = Range(0, 0.5, high_open=True, unit="metres")
 # option -> (ModelConfig field, value of that field when the option is on)
 ARCHITECTURE_OPTIONS = {"no_cross_attention": ("cross_attention", False), "no_world_edges": ("world_edges", False),
                         "direct_regression": ("direct_regression", True)}
+
+
+def checked_standoff(value: Any) -> tuple[float, float]:
+    """The start palms' stand-off range (low, high) in metres beyond the object's extent: two
+    numbers, low <= high, each in [0, 0.5) (a third value would be silently ignored)."""
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise GGNError(f"graspgraphnet: standoff must be two numbers [low, high] in metres, got {value!r}")
+    low, high = (STANDOFF.check("graspgraphnet: standoff", v) for v in value)
+    if low > high:
+        raise GGNError(f"graspgraphnet: standoff [low, high] must have low <= high, got {list(value)}")
+    return float(low), float(high)
 
 
 class GraspGraphNetGenerator(GeneratorBase):
@@ -50,12 +65,11 @@ class GraspGraphNetGenerator(GeneratorBase):
                  refine: bool = False, threads: int = 1, allow_unseen_hands: bool = False,
                  standoff: tuple[float, float] | None = None,
                  no_cross_attention: bool | None = None, no_world_edges: bool | None = None,
-                 direct_regression: bool | None = None, **options: Any) -> None:
-        if options:
-            raise TypeError(f"unknown graspgraphnet options: {', '.join(sorted(options))}")
+                 direct_regression: bool | None = None) -> None:
+        # named options only (no **options): the registry answers a misspelt --opt with these names
         self.refine = bool(refine)
-        if int(steps) < 1:
-            raise GGNError(f"graspgraphnet: steps must be >= 1, got {steps}")
+        COUNT.check("graspgraphnet: steps", steps)
+        COUNT.check("graspgraphnet: threads", threads)
         self.steps, self.static_world_edges, self.allow_unseen = int(steps), bool(static_world_edges), bool(allow_unseen_hands)
         self.threads = int(threads)
         self.model, self.info = load_checkpoint(checkpoint)
@@ -71,7 +85,7 @@ class GraspGraphNetGenerator(GeneratorBase):
                                f"{fld}={on if value else not on}, but this checkpoint was trained with "
                                f"{fld}={getattr(cfg, fld)}; pass the matching checkpoint with --opt checkpoint=PATH")
         train_standoff = self.info.train_config.get("standoff", (0.02, 0.06))
-        self.standoff = tuple(float(v) for v in (standoff if standoff is not None else train_standoff))
+        self.standoff = checked_standoff(standoff if standoff is not None else train_standoff)
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
         self._graphs: dict[tuple[str, str], tuple[HandGraph, HandContext]] = {}
         self._hier = HierarchyCache(cfg.levels, cfg.knn_within, cfg.knn_group)

@@ -13,13 +13,12 @@ import dataclasses
 import hashlib
 import os
 import re
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 from ggn_bench import paths
-from ggn_bench.errors import GGNError, HandError
+from ggn_bench.errors import GGNError, HandError, warn_once
 from ggn_bench.hands.ablate import ablate_hand
 from ggn_bench.hands.model import HandModel
 from ggn_bench.hands.names import is_variant, parse_variant, variant_name
@@ -58,15 +57,6 @@ def hand_source_from_env() -> Path | None:
     return Path(env).expanduser() if env else None
 
 
-_warned: set[str] = set()
-
-
-def _warn_once(message: str) -> None:
-    if message not in _warned:
-        _warned.add(message)
-        print(f"warning: {message}", file=sys.stderr)
-
-
 def registered_hands(warn: bool = True) -> list[HandEntry]:
     """Base and user hands, then each base hand's registered ablations, in a stable order.
 
@@ -86,7 +76,7 @@ def registered_hands(warn: bool = True) -> list[HandEntry]:
                 raise  # a shipped hand: the installation is broken, say so
             out.append(dataclasses.replace(e, error=str(exc)))
             if warn:
-                _warn_once(f"hand '{e.name}' skipped: {exc}")
+                warn_once(f"hand '{e.name}' skipped: {exc}")
             continue
         out.append(e)
         variants += [HandEntry(variant_name(e.name, [f.id]), "ablation", e.name, (f.id,)) for f in found]
@@ -206,9 +196,26 @@ def unregister_user_hand(name: str) -> None:
     path.parent.rmdir() if not any(path.parent.iterdir()) else None
 
 
+def finger_names(links: list[str]) -> list[str]:
+    """The names of fingers F1..Fn that start at ``links``: each its link's name, unless that
+    is (ignoring case, as ``--remove`` does) another finger's id or an earlier finger's name; then
+    ``link_<name>``. Links named ``f0``, ``f1``, ... are common, and ``f1`` naming F2 would
+    make ``--remove f1`` mean two fingers (the spec refuses it)."""
+    ids = [f"f{i + 1}" for i in range(len(links))]
+    names: list[str] = []
+    for i, link in enumerate(links):
+        name = link
+        while any(name.lower() == other for j, other in enumerate(ids) if j != i) or \
+                name.lower() in (n.lower() for n in names):
+            name = f"link_{name}"
+        names.append(name)
+    return names
+
+
 def default_spec(name: str, urdf: Path, tree=None) -> HandSpec:
-    """A usable spec for a bare URDF: fingers = subtrees of the most-branching link, palm frame
-    = that link's frame. Good enough to run; a spec file should refine it."""
+    """A usable spec for a bare URDF: fingers = subtrees of the most-branching link (named as
+    :func:`finger_names` says), palm frame = that link's frame. Good enough to run; a spec file
+    should refine it."""
     from ggn_bench.hands.spec import FingerSpec
 
     tree = tree or read_urdf_tree(urdf)
@@ -217,10 +224,11 @@ def default_spec(name: str, urdf: Path, tree=None) -> HandSpec:
         kids.setdefault(tree.joints[j].find("parent").get("link"), []).append(child)
     hub = max(tree.links, key=lambda lk: (len(kids.get(lk, [])), lk == tree.root_link))
     fingers = []
-    for i, child in enumerate(kids.get(hub, [])):
+    children = kids.get(hub, [])
+    for i, (child, finger) in enumerate(zip(children, finger_names(children), strict=True)):
         tip = child
         while kids.get(tip):
             tip = kids[tip][0]
-        fingers.append(FingerSpec(id=f"F{i + 1}", name=child, root_joint=tree.parent_joint[child], tip_link=tip))
+        fingers.append(FingerSpec(id=f"F{i + 1}", name=finger, root_joint=tree.parent_joint[child], tip_link=tip))
     return HandSpec(name=name, urdf=urdf, description=f"user hand from {urdf.name}",
                     source=f"user URDF {urdf}", root_link=tree.root_link, fingers=tuple(fingers))

@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import trimesh
 
+from ggn_bench.errors import warn_once
 from ggn_bench.objects import cache
 from ggn_bench.objects.build import ensure_built
 from ggn_bench.objects.config import ObjectDirs
-from ggn_bench.objects.process import PipelineParams, check_volume
+from ggn_bench.objects.process import PipelineParams, check_volume, open_shell_warning
 from ggn_bench.objects.sources import resolve_source
+from ggn_bench.ranges import Range
 
 DEFAULT_DENSITY = 500.0  # kg/m^3, the DRO-Grasp protocol's object density
+DENSITY = Range(0, low_open=True, unit="kg/m^3")
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +45,13 @@ class ObjectAsset:
     def mass(self) -> float:
         """kg, from the convex parts at ``density`` (what the simulator's body gets)."""
         return self.density * self.volume
+
+    @cached_property
+    def mass_warning(self) -> str | None:
+        """Why ``mass`` is not the object's, when CoACD made a shell of an open mesh
+        (:func:`~ggn_bench.objects.process.open_shell_warning`); None otherwise."""
+        watertight = bool(self.meta.get("mesh", {}).get("watertight", True))
+        return open_shell_warning(self.source, watertight, self.convex_parts, self.volume)
 
     @property
     def inertia(self) -> np.ndarray:
@@ -115,6 +126,7 @@ def load_object(
     asset hash, so a scaled and an unscaled build of one file are different objects, and a load
     without ``scale`` never picks up an entry built with one (the size error names that scale).
     """
+    DENSITY.check("density", density)
     params = PipelineParams.preset(preset, scale=scale, num_points=num_points)
     source = resolve_source(name, data)
     result = ensure_built(source, params)
@@ -131,4 +143,6 @@ def load_object(
             watertight=mesh.get("watertight"),
             volume=mesh.get("volume_m3"),
         )
+    if asset.mass_warning:
+        warn_once(asset.mass_warning)
     return asset

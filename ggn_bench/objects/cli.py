@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from pathlib import Path
@@ -23,12 +22,13 @@ from rich.table import Table
 from rich.text import Text
 
 from ggn_bench.errors import ObjectError
-from ggn_bench.objects.asset import DEFAULT_DENSITY, load_object
+from ggn_bench.objects.asset import DEFAULT_DENSITY, DENSITY, load_object
 from ggn_bench.objects.build import BuildResult, build_objects, resolve_sources
 from ggn_bench.objects.config import ObjectDirs
 from ggn_bench.objects.process import PRESETS, PipelineParams
 from ggn_bench.objects.sets import object_sets, resolve_object_set
 from ggn_bench.objects.sources import MissingDataError, resolve_source
+from ggn_bench.ranges import COUNT, POSITIVE, number_option
 
 app = typer.Typer(
     no_args_is_help=True,
@@ -51,8 +51,9 @@ AsJson = Annotated[bool, typer.Option("--json", help="Print machine-readable JSO
 Preset = Annotated[str, typer.Option("--preset", help=f"CoACD preset: {', '.join(PRESETS)}.")]
 Scale = Annotated[
     float | None,
-    typer.Option(
+    number_option(
         "--scale",
+        range=POSITIVE,
         help="Multiply source coordinates by this (e.g. 0.001 for mm); skips the size check.",
     ),
 ]
@@ -138,12 +139,12 @@ def build_cmd(
         str, typer.Option("--set", help="Set, object name, mesh path or comma list.")
     ],
     workers: Annotated[
-        int, typer.Option("--workers", min=1, help="Parallel processes.")
+        int, number_option("--workers", range=COUNT, help="Parallel processes.")
     ] = os.cpu_count() or 1,
     preset: Preset = "fast",
     scale: Scale = None,
     num_points: Annotated[
-        int, typer.Option("--points", min=1, help="Surface points per object.")
+        int, number_option("--points", range=COUNT, help="Surface points per object.")
     ] = 1024,
     gso_dir: GsoDir = None,
     cmap_dir: CmapDir = None,
@@ -196,15 +197,13 @@ def build_cmd(
 def show_cmd(
     name: Annotated[str, typer.Argument(help="Object name or mesh path.")],
     preset: Preset = "fast",
-    density: Annotated[float, typer.Option("--density", help="kg/m^3.")] = DEFAULT_DENSITY,
+    density: Annotated[float, number_option("--density", range=DENSITY, help="Object density.")] = DEFAULT_DENSITY,
     scale: Scale = None,
     gso_dir: GsoDir = None,
     cmap_dir: CmapDir = None,
     as_json: AsJson = False,
 ) -> None:
     """Size, convex parts, mass, source and cache path of one object (built on first use)."""
-    if not (density > 0 and math.isfinite(density)):
-        raise ObjectError(f"--density must be a positive number of kg/m^3, got {density:g}")
     asset = load_object(
         name, preset, density=density, scale=scale, data=ObjectDirs.discover(gso_dir, cmap_dir)
     )
@@ -224,6 +223,7 @@ def show_cmd(
         "mass_kg": asset.mass,
         "center_of_mass_m": asset.center_of_mass.tolist(),
         "inertia_kg_m2": asset.inertia.tolist(),
+        "mass_warning": asset.mass_warning,
     }
     if as_json:
         return _print_json(info)
@@ -233,7 +233,8 @@ def show_cmd(
         ("size", f"{size} cm"),
         ("faces", f"{mesh['faces']} ({'watertight' if mesh['watertight'] else 'open'})"),
         ("convex parts", f"{len(asset.convex_parts)} (preset {preset})"),
-        ("mass", f"{asset.mass * 1000:.1f} g at {asset.density:g} kg/m^3"),
+        ("mass", f"{asset.mass * 1000:.1f} g at {asset.density:g} kg/m^3"
+                 + (" (CoACD's shell of an open mesh: see the warning)" if asset.mass_warning else "")),
         ("centre of mass", " ".join(f"{c * 1000:+.1f}" for c in asset.center_of_mass) + " mm"),
         ("source", asset.source),
         ("asset hash", asset.asset_hash),

@@ -28,6 +28,12 @@ PIPELINE_VERSION = "1"
 # parameter of the cache key: it only rejects, it never changes an accepted object.
 MIN_THICKNESS_M = 1e-5
 
+# An open (not watertight) mesh whose convex parts enclose less than this share of its convex
+# hull is a shell: CoACD thickened the open surface to its voxel size, so the body's mass is
+# CoACD's, not the object's (an open box, one face off: 0.2). The open scans of the shipped sets
+# are closed enough for CoACD to fill them: 0.55 to 1.25 of their hull.
+MIN_OPEN_FILL = 1 / 3
+
 # Unit factors to metres tried, in this order, to suggest a --scale for an implausibly sized mesh.
 UNIT_SCALES = ((0.001, "millimetres"), (0.01, "centimetres"), (0.0254, "inches"))
 
@@ -311,6 +317,21 @@ def mass_properties(parts: list[trimesh.Trimesh], where: str = "mesh") -> MassPr
             f"to simulate; model the object as a closed solid with a thickness"
         )
     return MassProperties(volume, np.asarray(props.center_mass), np.asarray(props.inertia))
+
+
+def open_shell_warning(where: str, watertight: bool, parts: list[trimesh.Trimesh], volume: float) -> str | None:
+    """What to tell the user about an open mesh that CoACD made a shell of (see
+    :data:`MIN_OPEN_FILL`), else None. The mass stays the parts' (the simulator's body is the
+    parts, as in the reference protocol); the warning says that it is not the object's."""
+    if watertight or not parts:
+        return None
+    hull = float(trimesh.convex.convex_hull(np.concatenate([p.vertices for p in parts])).volume)
+    if not volume < MIN_OPEN_FILL * hull:
+        return None
+    return (f"{where}: the mesh is open (not watertight) and its convex parts enclose {volume * 1e6:.3g} cm^3, "
+            f"{hull / volume:.1f}x less than their convex hull ({hull * 1e6:.3g} cm^3): CoACD made a shell of the "
+            f"open surface, so the simulated mass is set by CoACD's voxel size, not by the object; close the "
+            f"mesh (fill its holes) to simulate a solid (docs/objects.md, mass properties)")
 
 
 def run(raw: trimesh.Trimesh, where: str, params: PipelineParams) -> ProcessedObject:

@@ -19,7 +19,7 @@ from ggn_bench.fileio import atomic_write
 from ggn_bench.hands.names import hand_sort_key
 from ggn_bench.objects.sources import mesh_path_name
 from ggn_bench.page.assets import Assets
-from ggn_bench.page.drill import Drill, draw, make_drill
+from ggn_bench.page.drill import Drill, draw, make_drill, meta_of
 from ggn_bench.page.html import CSS, esc, header_html, image, json_script, rate_html, table_html
 from ggn_bench.page.viewer import Viewer, build_viewers
 from ggn_bench.report.cli import PageRequest
@@ -64,8 +64,25 @@ def write_page(df: pd.DataFrame, metas: Mapping[str, RunMeta], request: PageRequ
     return summary.line(request.out)
 
 
+def one_chunk(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with every Arrow-backed string column in one chunk. The rows of N runs arrive as
+    the concatenation of one Parquet chunk per (run, hand, object), and selecting rows from a
+    column of that many chunks costs time in their number: with a drill-down per (run, hand,
+    object), the page's cost grew with the square of the runs (docs/report-html.md, cost)."""
+    out = df.copy()
+    for name in out.columns:
+        if isinstance(out[name].dtype, pd.StringDtype):
+            out[name] = pd.array(out[name].to_numpy(dtype=object), dtype=out[name].dtype)
+    return out
+
+
 def page_trials(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame:
-    """The store's rows with the report's ``label`` and ``ok`` and the run ``folder`` they came from."""
+    """The store's rows with the report's ``label`` and ``ok`` and the run ``folder`` they came from.
+
+    A row is tied to its folder as the report ties it (folder name, else the id its meta.json
+    hashes to). Rows that match neither (a run folder renamed *and* its meta.json edited after
+    the run) get no folder (NaN): the report still counts them, under their method's name, and
+    their drill-downs say why they are not drawn."""
     tr = trials_frame(df, metas)
     folder = {name: name for name in metas}
     folder.update({m.run_id: name for name, m in metas.items()})
@@ -78,12 +95,14 @@ def build_page(df: pd.DataFrame, metas: Mapping[str, RunMeta], request: PageRequ
                assets: Assets | None = None) -> tuple[str, PageSummary]:
     """The page's text and what it holds."""
     assets = assets or Assets(mesh_files=frozenset(mesh_path_name(str(m)) for m in request.mesh_files))
+    df = one_chunk(df)
     trials = page_trials(df, metas)
     tables = build_tables(df, metas)
     plots = plot_images(df, metas) if len(trials) else []
     viewers = build_viewers(trials, metas, assets, request.max_3d) if request.max_3d else []
     where = {(v.label, v.hand, v.object): v.anchor for group in viewers for v in group}
-    drills = make_drills(trials, metas, assets, request)
+    pairs = _pairs(trials)
+    drills = make_drills(trials, metas, assets, request, pairs)
     body = [
         f"<h1>ggn-bench report</h1><p>{len(metas)} runs, {len(trials)} trials.</p>",
         '<nav><a href="#runs">Runs</a><a href="#tables">Tables</a><a href="#plots">Plots</a>'
@@ -92,7 +111,7 @@ def build_page(df: pd.DataFrame, metas: Mapping[str, RunMeta], request: PageRequ
         '<h2 id="tables">Tables</h2>', "".join(table_html(t) for t in tables),
         '<h2 id="plots">Plots</h2>',
         "".join(image(data, "image/png", name, _caption(name)) for name, data in plots) or "<p>No trials.</p>",
-        objects_html(trials, drills, where),
+        objects_html(pairs, drills, where),
         viewers_html(viewers),
     ]
     scripts = ""
@@ -120,27 +139,32 @@ def _caption(stem: str) -> str:
 
 
 def _pairs(trials: pd.DataFrame) -> list[tuple[str, str, list[str]]]:
-    """``(label, hand, objects best first)`` in the page's order."""
-    out = []
-    for label in sorted(trials["label"].unique(), key=label_sort_key):
-        sub = trials[trials["label"] == label]
-        for hand in sorted(sub["hand"].unique(), key=hand_sort_key):
-            rate = sub[sub["hand"] == hand].groupby("object")["ok"].mean()
-            out.append((label, hand, sorted(rate.index, key=lambda o: (-rate[o], o))))
-    return out
+    """``(label, hand, objects best first)`` in the page's order, from one grouping of the
+    trials (a filter per label would make the page's cost grow with runs x trials)."""
+    rate = trials.groupby(["label", "hand", "object"], sort=False)["ok"].mean()
+    objects: dict[tuple[str, str], list[str]] = {}
+    for (label, hand, obj) in rate.index:
+        objects.setdefault((label, hand), []).append(obj)
+    rates = rate.to_dict()
+    order = sorted(objects, key=lambda k: (label_sort_key(k[0]), hand_sort_key(k[1])))
+    return [(label, hand, sorted(objects[(label, hand)], key=lambda o: (-rates[(label, hand, o)], o)))
+            for label, hand in order]
 
 
 def make_drills(trials: pd.DataFrame, metas: Mapping[str, RunMeta], assets: Assets,
-                request: PageRequest) -> list[Drill]:
-    """Every (label, hand, object) drill-down; the first ``max_rendered`` get drawings."""
+                request: PageRequest, pairs: list[tuple[str, str, list[str]]]) -> list[Drill]:
+    """Every (label, hand, object) drill-down of ``pairs`` (:func:`_pairs`); the first
+    ``max_rendered`` get drawings."""
+    rows_of = trials.groupby(["label", "hand", "object"], sort=False).indices
     drills, drawn = [], 0
-    for label, hand, objects in _pairs(trials):
+    for label, hand, objects in pairs:
         for obj in objects:
-            rows = trials[(trials["label"] == label) & (trials["hand"] == hand) & (trials["object"] == obj)]
-            folder = str(rows["folder"].iloc[0])
-            drill = make_drill(rows, rows["ok"], label, folder, metas[folder])
+            rows = trials.iloc[rows_of[(label, hand, obj)]]
+            meta = meta_of(rows["folder"].iloc[0], metas)
+            run = str(rows["folder" if meta is not None else "run_id"].iloc[0])
+            drill = make_drill(rows, rows["ok"], label, run, meta)
             if request.renders and drawn < request.max_rendered:
-                drill = draw(drill, rows, metas[folder], assets, request.renders)
+                drill = draw(drill, rows, meta, assets, request.renders)
                 drawn += drill.image is not None
             elif request.renders:
                 drill = replace(drill, image_note="not drawn: --max-rendered reached")
@@ -148,11 +172,12 @@ def make_drills(trials: pd.DataFrame, metas: Mapping[str, RunMeta], assets: Asse
     return drills
 
 
-def objects_html(trials: pd.DataFrame, drills: list[Drill], viewers: dict[tuple[str, str, str], str]) -> str:
+def objects_html(pairs: list[tuple[str, str, list[str]]], drills: list[Drill],
+                 viewers: dict[tuple[str, str, str], str]) -> str:
     """Per (method, hand) the objects best first, each linking to its drill-down; then the drill-downs."""
     by_key = {(d.label, d.hand, d.object): d for d in drills}
     blocks = []
-    for label, hand, objects in _pairs(trials):
+    for label, hand, objects in pairs:
         rows = []
         for obj in objects:
             d = by_key[(label, hand, obj)]

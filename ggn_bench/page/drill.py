@@ -12,6 +12,7 @@ import io
 import math
 import tempfile
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -67,10 +68,11 @@ def failure_reason(row: pd.Series, threshold_m: float | None) -> str:
     return "unsuccessful by the protocol (within the displacement threshold)"
 
 
-def make_drill(rows: pd.DataFrame, ok: pd.Series, label: str, run: str, meta: RunMeta) -> Drill:
-    """The drill-down of one (label, hand, object) from its trial rows and success flags."""
+def make_drill(rows: pd.DataFrame, ok: pd.Series, label: str, run: str, meta: RunMeta | None) -> Drill:
+    """The drill-down of one (label, hand, object) from its trial rows and success flags
+    (``meta``: their run's, None when the rows name no run folder here)."""
     hand, obj = str(rows["hand"].iloc[0]), str(rows["object"].iloc[0])
-    threshold = meta.protocol.get("threshold_m")
+    threshold = meta.protocol.get("threshold_m") if meta is not None else None
     lost = rows[~ok.to_numpy()]
     reasons = [failure_reason(r, threshold) for _, r in lost.iterrows()]
     failed = pd.DataFrame({
@@ -84,8 +86,10 @@ def make_drill(rows: pd.DataFrame, ok: pd.Series, label: str, run: str, meta: Ru
                  Counter(reasons).most_common(), failed)
 
 
-def draw(drill: Drill, rows: pd.DataFrame, meta: RunMeta, assets: Assets, count: int) -> Drill:
+def draw(drill: Drill, rows: pd.DataFrame, meta: RunMeta | None, assets: Assets, count: int) -> Drill:
     """``drill`` with the drawing of up to ``count`` trials (successes and failures, half each)."""
+    if meta is None:
+        return _note(drill, f"not drawn: {unknown_run(drill.run)}")
     try:
         chosen = select_trials(rows, Outcome.both, None, count)
         if chosen.empty:
@@ -103,6 +107,18 @@ def draw(drill: Drill, rows: pd.DataFrame, meta: RunMeta, assets: Assets, count:
     except GGNError as exc:
         return _note(drill, f"not drawn: {exc}")
     return replace(drill, image=image, notes=[*drill.notes, *hash_warnings(rows, model, obj)])
+
+
+def meta_of(folder: object, metas: Mapping[str, RunMeta]) -> RunMeta | None:
+    """The metadata of a trial's run folder; None for a row that names no run folder here
+    (its ``folder`` is NaN: see ``build.page_trials``)."""
+    return metas[folder] if isinstance(folder, str) else None
+
+
+def unknown_run(run_id: str) -> str:
+    """Why trials whose run is not here cannot be drawn (the hand source and preset are its meta's)."""
+    return (f"its rows name run '{run_id}', which is neither a run folder here nor the id of one's meta.json "
+            "(renamed, and meta.json edited after the run?), so how its hands and objects were built is unknown")
 
 
 def _note(drill: Drill, note: str) -> Drill:

@@ -16,6 +16,7 @@ import pandas as pd
 from ggn_bench.errors import GGNError
 from ggn_bench.hands.names import hand_sort_key
 from ggn_bench.page.assets import Assets, grasp_poses
+from ggn_bench.page.drill import meta_of, unknown_run
 from ggn_bench.page.mesh import mesh_trace
 from ggn_bench.render.cli import picture_title
 from ggn_bench.render.draw import posed_hand_mesh
@@ -78,11 +79,14 @@ def pick_grasp(rows: pd.DataFrame) -> pd.Series:
     return (ok if len(ok) else ran).iloc[0]
 
 
-def build_viewer(anchor: str, row: pd.Series, label: str, meta: RunMeta, assets: Assets) -> Viewer:
-    """The scene of one stored trial: the object and the hand's collision geometry on it."""
+def build_viewer(anchor: str, row: pd.Series, label: str, meta: RunMeta | None, assets: Assets) -> Viewer:
+    """The scene of one stored trial: the object and the hand's collision geometry on it
+    (``meta``: its run's, None when the row names no run folder here)."""
     ok = bool(row["success"]) and not isinstance(row["failure"], str)
     caption = f"{label}: {picture_title(row, ok)}"
     hand, obj = str(row["hand"]), str(row["object"])
+    if meta is None:
+        return Viewer(anchor, label, hand, obj, caption, ok, None, f"not shown: {unknown_run(str(row['run_id']))}")
     try:
         model = assets.hand(hand, meta)
         asset = assets.object(obj, meta)
@@ -108,6 +112,6 @@ def build_viewers(trials: pd.DataFrame, metas: Mapping[str, RunMeta], assets: As
         for j, label in enumerate(labels):
             rows = trials[(trials["hand"] == hand) & (trials["object"] == obj) & (trials["label"] == label)]
             row = pick_grasp(rows)
-            row_of.append(build_viewer(f"v{g}-{j}", row, label, metas[row["folder"]], assets))
+            row_of.append(build_viewer(f"v{g}-{j}", row, label, meta_of(row["folder"], metas), assets))
         out.append(row_of)
     return out

@@ -14,6 +14,7 @@ from rich.console import Console
 
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch
+from ggn_bench.ranges import STEPS, Range, number_option
 from ggn_bench.render.draw import GraspPicture, render_grasps
 from ggn_bench.report.frame import success_flags
 from ggn_bench.report.labels import method_label
@@ -76,10 +77,10 @@ def render_command(
     run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
     hand: Annotated[str, typer.Option("--hand", help="Hand of the trials to draw.")],
     object: Annotated[str, typer.Option("--object", help="Object of the trials to draw, e.g. proc40/mug.")],
-    grasp: Annotated[list[int] | None, typer.Option("--grasp", help="Grasp index to draw (repeatable).")] = None,
+    grasp: Annotated[list[int] | None, number_option("--grasp", range=STEPS, help="Grasp index to draw (repeatable).")] = None,
     outcome: Annotated[Outcome, typer.Option("--outcome", help="Without --grasp: which trials.")] = Outcome.any,
-    count: Annotated[int, typer.Option("--count", min=1, max=20, help="Without --grasp: how many.")] = 4,
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="PNG to write "
+    count: Annotated[int, number_option("--count", range=Range(1, 20), help="Without --grasp: how many.")] = 4,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="PNG to write, '.png' added unless it ends so "
                                               "(default: <hand>-<object>.png here).")] = None,
     hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run` (default: the run's own).")] = None,
 ) -> None:
@@ -110,5 +111,5 @@ def render_command(
                 for (_, row), q, T, ok in zip(chosen.iterrows(), batch.q, batch.root_poses(model),
                                               success_flags(chosen), strict=True)]
     out = out or Path(f"{hand}-{object.replace('/', '_')}.png")
-    render_grasps(model, obj.mesh, pictures, out, title=figure_title(meta, hand, object))
-    console.print(f"wrote {out} ({len(pictures)} grasps)")
+    written = render_grasps(model, obj.mesh, pictures, out, title=figure_title(meta, hand, object))
+    console.print(f"wrote {written} ({len(pictures)} grasps)")

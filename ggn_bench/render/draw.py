@@ -16,18 +16,17 @@ from pathlib import Path
 import numpy as np
 import torch
 import trimesh
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ggn_bench.errors import GGNError
+from ggn_bench.figures import save_png
 from ggn_bench.hands.model import HandModel
 
 DPI = 110
 PANEL_INCHES = 3.6
 OBJECT_RGB = (0.72, 0.72, 0.74)
 OUTCOME_RGB = {True: (0.20, 0.62, 0.32), False: (0.80, 0.25, 0.22), None: (0.25, 0.45, 0.80)}
-_PNG_METADATA = {"Software": None}
 
 
 @dataclass(frozen=True)
@@ -89,7 +88,8 @@ def _draw(ax, obj_mesh: trimesh.Trimesh, hand_mesh: trimesh.Trimesh, rgb, direct
 
 def render_grasps(hand: HandModel, obj_mesh: trimesh.Trimesh, grasps: Sequence[GraspPicture], out_png: Path,
                   *, title: str = "") -> Path:
-    """One row per grasp, two views each (along the palm's x and y axes), written to ``out_png``."""
+    """One row per grasp, two views each (along the palm's x and y axes), written to
+    :func:`png_path` of ``out_png``; returns the path written."""
     if not grasps:
         raise GGNError(f"{out_png}: no grasps to draw")
     palm = hand.palm_from_root_pose(torch.as_tensor(np.stack([g.root_T for g in grasps]), dtype=torch.float64)).numpy()
@@ -103,8 +103,11 @@ def render_grasps(hand: HandModel, obj_mesh: trimesh.Trimesh, grasps: Sequence[G
             _draw(ax, obj_mesh, hand_mesh, OUTCOME_RGB[g.success], frame[:3, axis])
             if col == 0 and g.title:
                 ax.set_title(g.title, fontsize="small", loc="left")
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out_png, dpi=DPI, metadata=_PNG_METADATA)
-    return out_png
+    return save_png(fig, png_path(out_png), DPI)
+
+
+def png_path(out: Path) -> Path:
+    """Where a drawing asked for at ``out`` is written: ``out`` itself when it names a .png
+    file, else ``out`` with ``.png`` added (``--out grasps`` writes ``grasps.png``)."""
+    out = Path(out)
+    return out if out.suffix.lower() == ".png" else out.with_name(out.name + ".png")

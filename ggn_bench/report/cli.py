@@ -68,7 +68,8 @@ def report_command(
         Path | None, typer.Option("--out", "-o", help="Write the report here instead of printing it.")
     ] = None,
     plots: Annotated[
-        Path | None, typer.Option("--plots", help="Also write success.png and per_object.png into this folder.")
+        Path | None, typer.Option("--plots", help="Also write success.png, per_object.png (and roc.png, ablations.png, "
+                                                 "sweep_*.png where the runs have them) into this folder.")
     ] = None,
     max_3d: Annotated[int, typer.Option("--max-3d", min=0, max=MAX_3D_GRASPS,
                                         help="html: 3-D grasp viewers to embed at most.")] = 8,
@@ -82,7 +83,7 @@ def report_command(
                                                     "that may be loaded and drawn (repeatable; by default none is "
                                                     "read).")] = None,
 ) -> None:
-    """Print the paper's tables (success per hand, finger removal, per object, penetration, diversity)."""
+    """Print the paper's tables (success per hand, finger removal, per object, penetration, grasp metrics, diversity)."""
     found = find_runs(runs) if runs else find_runs([DEFAULT_RESULTS], skip=[REFERENCE_RUNS])
     if not runs and REFERENCE_RUNS.is_dir():  # the committed references are CI's, not the user's runs
         typer.echo(f"(the committed reference runs in {REFERENCE_RUNS} are left out: name the folder to include them)",

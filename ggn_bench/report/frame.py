@@ -13,7 +13,7 @@ import pandas as pd
 from ggn_bench.errors import GGNError
 from ggn_bench.hands.names import hand_sort_key, is_variant
 from ggn_bench.report.labels import PENETRATION_LIMIT_MM, label_sort_key, run_labels
-from ggn_bench.store import RunMeta
+from ggn_bench.store import METRIC_COLUMNS, RunMeta
 
 
 def trials_frame(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame:
@@ -44,8 +44,17 @@ def trials_frame(df: pd.DataFrame, metas: Mapping[str, RunMeta]) -> pd.DataFrame
             "protocol_hash": df["protocol_hash"],
             "palm_pose": df["palm_pose"],
             "q": df["q"],
+            # the grasp metrics (docs/metrics.md); NaN where a row has none
+            **{col: _numeric(df, col) for col in METRIC_COLUMNS},
         }
     )
+
+
+def _numeric(df: pd.DataFrame, column: str) -> pd.Series:
+    """A numeric column of the rows, NaN where missing (rows written before it existed)."""
+    if column not in df:
+        return pd.Series(float("nan"), index=df.index)
+    return pd.to_numeric(df[column], errors="coerce").astype(float)
 
 
 def success_flags(df: pd.DataFrame) -> pd.Series:

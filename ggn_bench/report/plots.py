@@ -1,5 +1,5 @@
 """Figures of the report: success per hand (Wilson error bars), a per-object heat map, ablations,
-and option sweeps (success and time against K).
+option sweeps (success and time against K), and the ROC curves of the grasp metrics.
 
 Drawn on ``matplotlib.figure.Figure`` with the Agg canvas directly, never through pyplot, so
 importing this module changes no global backend and the same data gives the same PNG.
@@ -14,11 +14,13 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pandas as pd
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ggn_bench.errors import GGNError
+from ggn_bench.figures import save_png
 from ggn_bench.hands.names import hand_sort_key, is_variant
+from ggn_bench.metrics.columns import REPORTED
+from ggn_bench.metrics.roc import roc_curve
 from ggn_bench.report.compare import AblationComparison, ablation_comparisons
 from ggn_bench.report.frame import trials_frame
 from ggn_bench.report.labels import label_sort_key
@@ -33,7 +35,10 @@ from ggn_bench.stats import wilson_interval
 from ggn_bench.store import RunMeta
 
 DPI = 120
-_PNG_METADATA = {"Software": None}  # no version string: bytes depend on the data only
+# rows (methods and variants) a success or per-object figure draws at most: beyond a few dozen
+# bars or panels a figure is unreadable, and its drawing time grows faster than the panels (a
+# figure of 1,000 heat maps did not finish in minutes); the tables hold every row
+MOST_LABELS = 24
 _HEAT = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")  # grey: pair not run
 
 
@@ -45,18 +50,23 @@ def _trials(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> pd
 
 
 def _save(fig: Figure, out_png: Path) -> Path:
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out_png, dpi=DPI, metadata=_PNG_METADATA)
-    return out_png
+    return save_png(fig, out_png, DPI)
+
+
+def _shown_labels(tr: pd.DataFrame) -> tuple[list[str], str]:
+    """The first :data:`MOST_LABELS` row labels in the tables' order, and a title suffix saying
+    how many were left out (empty when none was)."""
+    labels = sorted(tr["label"].unique(), key=label_sort_key)
+    if len(labels) <= MOST_LABELS:
+        return labels, ""
+    return labels[:MOST_LABELS], f"\n(the first {MOST_LABELS} of {len(labels)} rows; the tables have all)"
 
 
 def plot_success(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> Path:
     """Grouped bars: success rate per hand, one bar per method, 95% Wilson error bars."""
     tr = _trials(df, metas, out_png)
     hands = sorted(tr["hand"].unique(), key=hand_sort_key)
-    labels = sorted(tr["label"].unique(), key=label_sort_key)
+    labels, left_out = _shown_labels(tr)
     counts = tr.groupby(["label", "hand"])["ok"].agg(["sum", "size"])
     fig = Figure(figsize=(max(6.0, 0.9 * len(hands) * max(1, len(labels)) ** 0.5 + 3), 4.0), layout="constrained")
     ax = fig.add_subplot()
@@ -68,7 +78,7 @@ def plot_success(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) 
     ax.set_xticks(x, hands, rotation=30 if len(hands) > 4 else 0, ha="right" if len(hands) > 4 else "center")
     ax.set_ylim(0, 100)
     ax.set_ylabel("Success rate (%)")
-    ax.set_title("Success per hand (95% Wilson intervals)")
+    ax.set_title("Success per hand (95% Wilson intervals)" + left_out)
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return _save(fig, out_png)
 
@@ -90,8 +100,8 @@ def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Pat
     tr = _trials(df, metas, out_png)
     hands = sorted(tr["hand"].unique(), key=hand_sort_key)
     objects = sorted(tr["object"].unique())
-    labels = sorted(tr["label"].unique(), key=label_sort_key)
-    rates = tr.groupby(["label", "object", "hand"])["ok"].mean() * 100.0
+    labels, left_out = _shown_labels(tr)
+    rates = tr[tr["label"].isin(labels)].groupby(["label", "object", "hand"])["ok"].mean() * 100.0
     fig = Figure(figsize=(2.5 + (0.5 * len(hands) + 0.5) * len(labels), 2.0 + 0.25 * len(objects)),
                  layout="constrained")
     axes = fig.subplots(1, len(labels), squeeze=False)[0]
@@ -103,6 +113,8 @@ def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Pat
         ax.set_yticks(range(len(objects)), objects if ax is axes[0] else [], fontsize="small")
         ax.set_title(label, fontsize="medium")
     fig.colorbar(image, ax=list(axes), label="Success rate (%)")
+    if left_out:
+        fig.suptitle(left_out.strip(), fontsize="small")
     return _save(fig, out_png)
 
 
@@ -167,11 +179,46 @@ def plot_sweep(sweep: OptionSweep, out_png: Path) -> Path:
     return _save(fig, out_png)
 
 
+def plot_roc(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Path) -> Path:
+    """ROC curves of each grasp metric as a predictor of success, one panel per method (its
+    hands pooled), the AUC in the legend (docs/metrics.md)."""
+    tr = _trials(df, metas, out_png)
+    tr = tr[tr["metrics_version"].notna() & tr["ran"]]
+    labels = [lab for lab in sorted(tr["label"].unique(), key=label_sort_key)
+              if 0 < tr.loc[tr["label"] == lab, "ok"].sum() < (tr["label"] == lab).sum()]
+    if not labels:
+        raise GGNError(f"{out_png}: no method has both successes and failures among trials with grasp metrics")
+    left_out = f" (the first {MOST_LABELS} of {len(labels)} rows)" if len(labels) > MOST_LABELS else ""
+    labels = labels[:MOST_LABELS]
+    ncols = min(4, len(labels))
+    nrows = -(-len(labels) // ncols)
+    fig = Figure(figsize=(4.2 * ncols + 0.5, 4.2 * nrows + 0.4), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax, label in zip(axes, labels, strict=False):
+        sub = tr[tr["label"] == label]
+        ax.plot([0, 1], [0, 1], color="0.6", ls="--", lw=1, label="chance")
+        for info in REPORTED:
+            curve = roc_curve(sub[info.column].to_numpy(dtype=float), sub["ok"].to_numpy(), info.higher_is_better)
+            ax.plot(curve.fpr, curve.tpr, lw=1.5, label=f"{info.label} ({curve.auc:.2f})")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_aspect("equal")
+        ax.set_xlabel("False positive rate")
+        ax.set_ylabel("True positive rate")
+        ax.set_title(f"{label} ({len(sub)} trials)", fontsize="medium")
+        ax.legend(fontsize="x-small", loc="lower right", title="metric (AUC)", title_fontsize="x-small")
+    for ax in axes[len(labels):]:
+        ax.set_visible(False)
+    fig.suptitle("Grasp metrics as predictors of simulated success" + left_out, fontsize="medium")
+    return _save(fig, out_png)
+
+
 def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *,
                 option_default: OptionDefault = recorded_option_value) -> list[Path]:
     """The figures into ``out_dir``: ``success.png``, ``per_object.png`` and, where the runs
     hold variants of a method beside its default run, ``ablations.png`` and one
-    ``sweep_<method>_<option>.png`` per option swept (base hands)."""
+    ``sweep_<method>_<option>.png`` per option swept (base hands); ``roc.png`` where a method's
+    trials with grasp metrics hold both successes and failures."""
     out_dir = Path(out_dir)
     written = [plot_success(df, metas, out_dir / "success.png"),
                plot_per_object(df, metas, out_dir / "per_object.png")]
@@ -182,6 +229,9 @@ def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *
         written.append(plot_ablations(comparisons, out_dir / "ablations.png"))
     for sweep in option_sweeps(tr, metas, base, n_boot=2000, seed=0, option_default=option_default):
         written.append(plot_sweep(sweep, out_dir / f"sweep_{_file_part(sweep.method)}_{_file_part(sweep.option)}.png"))
+    scored = tr[tr["metrics_version"].notna() & tr["ran"]].groupby("label")["ok"].agg(["sum", "size"])
+    if ((scored["sum"] > 0) & (scored["sum"] < scored["size"])).any():
+        written.append(plot_roc(df, metas, out_dir / "roc.png"))
     return written
 
 

@@ -31,6 +31,12 @@ from ggn_bench.report.frame import (
     with_penetration_limit,
 )
 from ggn_bench.report.labels import PENETRATION_LIMIT_MM, label_sort_key
+from ggn_bench.report.quality import (
+    auc_table,
+    metric_summary_tables,
+    object_success_table,
+    pca_diversity_table,
+)
 from ggn_bench.report.sweeps import (
     OptionDefault,
     option_sweeps,
@@ -207,6 +213,7 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
         t1 = success_table(tr, base, "Success rate per hand", timing=True)
         tables.append(dataclasses.replace(t1, notes=[*t1.notes, run_note]))
         tables.append(interval_table(tr, base, "95% intervals: success rate per hand", n_boot=n_boot, seed=seed))
+        tables.append(object_success_table(tr, base, "Success per object: objects with a successful grasp"))
         tables.append(success_table(with_penetration_limit(tr), base,
                                     f"Success rate per hand (success, penetration <= {PENETRATION_LIMIT_MM:g} mm)",
                                     timing=False))
@@ -217,6 +224,7 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
     if ablated:
         tables.append(success_table(tr, ablated, "Finger removal", timing=False))
         tables.append(interval_table(tr, ablated, "95% intervals: finger removal", n_boot=n_boot, seed=seed))
+        tables.append(object_success_table(tr, ablated, "Finger removal: objects with a successful grasp"))
         tables += method_tables(method_comparisons(tr, ablated, n_boot=n_boot, seed=seed),
                                 n_boot=n_boot, seed=seed, scope="finger removal")
         tables += ablation_tables(ablation_comparisons(tr, ablated, n_boot=n_boot, seed=seed),
@@ -226,9 +234,14 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
                                n_boot=n_boot, seed=seed, scope="finger removal")
     tables += per_object_tables(tr)
     tables.append(penetration_table(tr))
+    tables += metric_summary_tables(tr)
     if not_run:
         tables.append(failure_table(tr))
     tables.append(diversity_table(tr))
+    tables.append(pca_diversity_table(tr))
+    auc = auc_table(tr, n_boot=n_boot, seed=seed)
+    if auc is not None:
+        tables.append(auc)
     return protocol_notes(tables, tr)
 
 

@@ -5,6 +5,8 @@ the optimiser state, and the weight check. What a checkpoint holds stays with ea
 from __future__ import annotations
 
 import io
+import types
+import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -90,20 +92,129 @@ def provenance(doc: dict[str, Any], budget: str) -> dict[str, Any]:
             "data_hash": str(doc.get("data_hash", "")), "step": int(doc.get("step", 0))}
 
 
-def model_from_doc(doc: dict[str, Any], path: Path, method: str, key: str, config_of: Callable[[dict], Any],
-                   build: Callable[[Any], torch.nn.Module]) -> torch.nn.Module:
-    """The network of a project checkpoint: ``build(config_of(doc[key]))`` with the weights, every
-    config or weight mismatch named."""
+# what a project checkpoint may hold beside its header and network config, by type: a file whose
+# header matches but whose keys do not is answered naming the key, never with a KeyError later
+CONTENT_TYPES: dict[str, Any] = {"model": dict[str, torch.Tensor], "step": int, "hands": dict[str, str],
+                                 "data_hash": str, "budget": str, "train_config": dict, "log_summary": dict,
+                                 "training_state": dict, "epoch": int}
+
+
+def check_contents(doc: dict[str, Any], path: Path, method: str, required: tuple[str, ...],
+                   kinds: Mapping[str, Any]) -> dict[str, Any]:
+    """``doc`` when every ``required`` key is there and every key of ``kinds`` (key -> annotated
+    type) it has is of its type; else a GGNError naming the file and the key."""
+    for key in required:
+        if key not in doc:
+            raise GGNError(f"{path}: a {method} checkpoint without '{key}' (damaged, or not written by ggn-bench)")
+    for key, hint in kinds.items():
+        if key in doc and (problem := type_problem(doc[key], hint)) is not None:
+            raise GGNError(problem.message(path, key))
+    return doc
+
+
+def config_from_doc(d: Mapping[str, Any], path: Path, key: str, method: str, config_type: type) -> Any:
+    """``config_type.from_dict(d)``, every field present and of its annotated type, else a
+    GGNError naming it: a missing field would silently take today's default, and the weights
+    then fit another network than the one trained (or fail as "unexpected tensors")."""
+    hints = typing.get_type_hints(config_type)
+    names = [f.name for f in fields(config_type) if f.init]
+    missing = [n for n in names if n not in d]
+    if missing:
+        more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
+        raise GGNError(f"{path}: '{key}' lacks {', '.join(repr(m) for m in missing[:3])}{more}; "
+                       "a checkpoint records every field of its config")
+    for name in names:
+        if (problem := type_problem(d[name], hints.get(name))) is not None:
+            raise GGNError(problem.message(path, f"{key}.{name}"))
     try:
-        cfg = config_of(doc[key])
+        return config_type.from_dict(dict(d))
     except (ValueError, TypeError, KeyError) as exc:
         raise GGNError(f"{path}: incompatible {method} config: {exc}") from None
-    model = build(cfg)
+
+
+def model_from_doc(doc: dict[str, Any], path: Path, method: str, key: str, config_type: type,
+                   build: Callable[[Any], torch.nn.Module]) -> torch.nn.Module:
+    """The network of a project checkpoint: ``build(config_type.from_dict(doc[key]))`` with the
+    weights, every config or weight mismatch named."""
+    check_contents(doc, path, method, ("model", key), {"model": CONTENT_TYPES["model"], key: dict})
+    cfg = config_from_doc(doc[key], path, key, method, config_type)
+    try:
+        model = build(cfg)
+    except (ValueError, TypeError) as exc:  # a field of the right type but a value the network refuses
+        raise GGNError(f"{path}: incompatible {method} config: {exc}") from None
     problems = weight_problems(model.state_dict(), doc["model"])
     if problems:
         raise GGNError(f"{path}: weights do not fit its {method} config ({'; '.join(problems)})")
     model.load_state_dict(doc["model"])
     return model
+
+
+_NOUNS = {bool: "true/false", int: "an integer", float: "a number", str: "a string", type(None): "null",
+          dict: "a mapping", torch.Tensor: "a tensor"}
+
+
+@dataclass(frozen=True)
+class TypeProblem:
+    """Where inside a value (``""``, ``[2]``, ``[x.weight]``) it is not of its type, what it
+    should be there, and what is there instead."""
+
+    where: str
+    want: str
+    found: Any
+
+    def message(self, path: Path, key: str) -> str:
+        return f"{path}: '{key}{self.where}' must be {self.want}, got {shown(self.found)}"
+
+
+def type_problem(value: Any, hint: Any) -> TypeProblem | None:
+    """Where ``value`` is not of the annotated type ``hint`` (None: it is). Plain kinds only:
+    scalars, tensors, ``tuple``/``list``, ``dict`` and unions of them; any other annotation
+    is not checked."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        problems = [type_problem(value, a) for a in args]
+        if None in problems:
+            return None
+        return TypeProblem("", " or ".join(dict.fromkeys(p.want for p in problems if p)), value)
+    if origin in (tuple, list):
+        if not isinstance(value, list | tuple):
+            return TypeProblem("", "a list", value)
+        fixed = origin is tuple and args and args[-1] is not Ellipsis
+        if fixed and len(value) != len(args):
+            return TypeProblem("", f"a list of {len(args)} values", value)
+        item_hints = args if fixed else [args[0] if args else Any] * len(value)
+        return _first_item(value, item_hints)
+    if origin is dict or hint is dict:
+        if not isinstance(value, Mapping):
+            return TypeProblem("", "a mapping", value)
+        key_hint, value_hint = args if len(args) == 2 else (Any, Any)
+        for k, v in value.items():
+            if (p := type_problem(k, key_hint)) is not None:
+                return TypeProblem(f"[{k!r}]", f"keyed by {p.want}", k)
+            if (p := type_problem(v, value_hint)) is not None:
+                return TypeProblem(f"[{k}]{p.where}", p.want, p.found)
+        return None
+    if hint in (bool, str, type(None), torch.Tensor):
+        ok = isinstance(value, hint)
+    elif hint in (int, float):
+        ok = isinstance(value, int | float if hint is float else int) and not isinstance(value, bool)
+    else:
+        return None
+    return None if ok else TypeProblem("", _NOUNS[hint], value)
+
+
+def _first_item(items: Any, hints: Any) -> TypeProblem | None:
+    for i, (item, hint) in enumerate(zip(items, hints, strict=True)):
+        if (p := type_problem(item, hint)) is not None:
+            return TypeProblem(f"[{i}]{p.where}", p.want, p.found)
+    return None
+
+
+def shown(value: Any) -> str:
+    """A value as an error message names it: its type and its first characters."""
+    if isinstance(value, torch.Tensor):
+        return f"a tensor of shape {tuple(value.shape)}"
+    return f"{type(value).__name__} {value!r:.40}"
 
 
 def is_state_dict(doc: Any) -> bool:
@@ -222,6 +333,13 @@ class CheckpointFormat:
     config_key: str
     fixed: dict[str, Any] = field(default_factory=dict)  # recorded in every header (a cloud's settings)
     what: str = "project checkpoint"
+    required: tuple[str, ...] = ()  # keys besides the weights and config that loading reads
+
+    def check(self, doc: dict[str, Any], path: Path) -> dict[str, Any]:
+        """``doc`` (its header checked) when its keys are there and of their types (see
+        :data:`CONTENT_TYPES`; the fixed ones of the fixed values' types)."""
+        kinds = {**CONTENT_TYPES, self.config_key: dict, **{k: type(v) for k, v in self.fixed.items()}}
+        return check_contents(doc, Path(path), self.method, ("model", self.config_key, *self.required), kinds)
 
     def header(self, model: torch.nn.Module, **meta: Any) -> dict[str, Any]:
         """What every checkpoint of the method starts with: format, network config, ``meta``."""
@@ -229,8 +347,8 @@ class CheckpointFormat:
                 **self.fixed, **meta}
 
     def read(self, path: Path) -> dict[str, Any]:
-        """The raw dict of a checkpoint of this format (header and version checked)."""
-        return read_doc(path, self.method, self.name, self.version, self.what)
+        """The raw dict of a checkpoint of this format (header, version and keys checked)."""
+        return self.check(read_doc(path, self.method, self.name, self.version, self.what), Path(path))
 
     def save(self, path: Path, model: torch.nn.Module, *, step: int = 0, **meta: Any) -> Path:
         """A checkpoint of ``model`` without training state (benchmarks, tests)."""
@@ -241,10 +359,11 @@ class CheckpointFormat:
         """A copy without the optimiser and RNG state (``model.pt``, ``best.pt``, the shipped file)."""
         return export_without_training_state(self.read(src), Path(dst))
 
-    def model(self, doc: dict[str, Any], path: Path, config_of: Callable[[dict], Any],
+    def model(self, doc: dict[str, Any], path: Path, config_type: type,
               build: Callable[[Any], torch.nn.Module], method: str | None = None) -> torch.nn.Module:
-        """The network of a checkpoint dict of this format, every mismatch named."""
-        return model_from_doc(doc, path, method or self.method, self.config_key, config_of, build)
+        """The network of a checkpoint dict of this format (``config_type``: its config dataclass,
+        with ``from_dict``), every mismatch named."""
+        return model_from_doc(doc, path, method or self.method, self.config_key, config_type, build)
 
     def load(self, path: Path | str, build: Callable[[dict, Path], torch.nn.Module], info: type[CheckpointInfo],
              upstream: UpstreamFile):
@@ -252,7 +371,7 @@ class CheckpointFormat:
         ``build(doc, path)`` and ``info``'s own fields from the same keys of the file; else of an
         upstream file."""
         def project(doc: dict[str, Any], path: Path, sha: str):
-            model = build(doc, path).eval()
+            model = build(self.check(doc, path), path).eval()
             own = {f.name: doc[f.name] for f in fields(info) if f.name not in INFO_FIELDS and doc.get(f.name)}
             return model, info(path=path, sha256=sha, kind="project", config=model.cfg,
                                **provenance(doc, model.cfg.name), **own)

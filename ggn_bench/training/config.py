@@ -15,9 +15,12 @@ from typing import Any, ClassVar
 
 from ggn_bench.errors import GGNError
 from ggn_bench.hands.names import TRAINING_HANDS
+from ggn_bench.ranges import Range
 
 # the two network sizes every baseline has: a CPU budget (departures recorded) and upstream's
 BUDGETS = ("cpu", "full")
+# --max-minutes: 0 stops after one step (and saves)
+MAX_MINUTES = Range(0, unit="minutes")
 # settings that may change between the stretches of one resumed run: where, how fast, how often
 RESUME_FREE = frozenset({"data", "out", "state_dir", "max_minutes", "device", "threads", "checkpoint_every",
                          "log_every", "init_from"})
@@ -45,8 +48,7 @@ class RunConfig:
     budget_aliases: ClassVar[dict[str, str]] = {}  # deprecated budget name -> its name now
 
     def __post_init__(self) -> None:
-        if self.max_minutes is not None and not self.max_minutes >= 0:  # NaN fails too; 0: stop after one step
-            raise GGNError(f"--max-minutes must be a number of minutes >= 0, got {self.max_minutes:g}")
+        MAX_MINUTES.check("--max-minutes", self.max_minutes)
         budget = getattr(self, "budget", None)
         if budget is None:
             return

@@ -17,7 +17,8 @@ from typing import Annotated, Any
 
 import typer
 
-from ggn_bench.training.config import BUDGETS, RunConfig
+from ggn_bench.ranges import COUNT, SEED, STEPS, Range, number_option
+from ggn_bench.training.config import BUDGETS, MAX_MINUTES, RunConfig
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,7 @@ class Shared:
     type: Any
     help: str
     default: Any = None
-    extra: tuple[tuple[str, Any], ...] = ()
+    range: Range | None = None  # a number's (ggn_bench.ranges), checked as the command line is parsed
 
 
 SHARED = (
@@ -47,15 +48,15 @@ SHARED = (
     Shared("state_dir", Path | None, "Keep the resumable state (last.pt, best.pt, config.json, data.json, "
                                      "log.jsonl) in this folder, to be committed; a run given one continues "
                                      "from it (docs/training.md)."),
-    Shared("steps", int, "Total optimiser steps.", extra=(("min", 0),)),
+    Shared("steps", int, "Total optimiser steps.", range=STEPS),
     Shared("budget", str, f"Network size: {' or '.join(BUDGETS)} (cpu: reduced, deviations recorded; full: upstream)."),
     Shared("val_objects", int, "Hold out this many objects: held-out loss at every checkpoint, best model in best.pt.",
-           extra=(("min", 0),)),
-    Shared("seed", int, ""),
-    Shared("max_minutes", float | None, "Stop and save after this long."),
-    Shared("threads", int, "CPU threads.", extra=(("min", 1),)),
-    Shared("checkpoint_every", int, "Steps between checkpoints.", extra=(("min", 1),)),
-    Shared("log_every", int, "Steps per log record.", extra=(("min", 1),)),
+           range=STEPS),
+    Shared("seed", int, "", range=SEED),
+    Shared("max_minutes", float | None, "Stop and save after this long.", range=MAX_MINUTES),
+    Shared("threads", int, "CPU threads.", range=COUNT),
+    Shared("checkpoint_every", int, "Steps between checkpoints.", range=COUNT),
+    Shared("log_every", int, "Steps per log record.", range=COUNT),
     Shared("init_from", Path | None, "Warm start from this checkpoint's weights (same model config; fresh "
                                      "optimiser and schedule)."),
     Shared("resume", bool, "Continue from last.pt (in OUT, or in --state-dir).", default=False),
@@ -71,7 +72,8 @@ def _option(spec: Shared, defaults: RunConfig, help_text: str, callback: Callabl
     elif spec.name == "data":
         default = None
     flag = "--" + spec.name.replace("_", "-")
-    option = typer.Option(flag, help=help_text, callback=callback, **dict(spec.extra))
+    option = (typer.Option(flag, help=help_text, callback=callback) if spec.range is None
+              else number_option(flag, range=spec.range, help=help_text))
     return inspect.Parameter(spec.name, inspect.Parameter.KEYWORD_ONLY, default=default,
                              annotation=Annotated[spec.type, option])
 

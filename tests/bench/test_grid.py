@@ -7,7 +7,8 @@ import os
 
 import pytest
 
-from ggn_bench.bench.grid import WorkerPool, send_event
+from ggn_bench.bench.events import send_event
+from ggn_bench.bench.grid import WorkerPool
 
 
 def square_and_report(x: int) -> tuple[int, int]:

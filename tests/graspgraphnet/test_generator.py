@@ -92,7 +92,7 @@ def test_architecture_options_must_match_the_checkpoint(tiny_checkpoint):
     with pytest.raises(GGNError, match="trained with cross_attention=True"):
         GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), no_cross_attention=True)
     GraspGraphNetGenerator(checkpoint=str(tiny_checkpoint), no_cross_attention=False, direct_regression=False)
-    with pytest.raises(GGNError, match="bad options"):
+    with pytest.raises(GGNError, match=r"unknown option 'colour' \(it takes: allow_unseen_hands, checkpoint, "):
         create_generator("graspgraphnet", checkpoint=str(tiny_checkpoint), colour="red")
 
 

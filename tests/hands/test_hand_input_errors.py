@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from ggn_bench import errors
 from ggn_bench.errors import HandError, URDFError
 from ggn_bench.hands import registry
 from ggn_bench.hands.model import HandModel
@@ -29,7 +30,7 @@ GOOD_SPEC = "name: toy\nurdf: hand.urdf\n" + FINGERS
 def _own_user_hands(tmp_path, monkeypatch):
     """A user-hands folder of this test's own (the shipped hands and their variants are shared)."""
     monkeypatch.setenv("GGN_BENCH_HANDS", str(tmp_path / "user-hands"))
-    monkeypatch.setattr(registry, "_warned", set(), raising=False)
+    monkeypatch.setattr(errors, "_warned", set())  # each test sees its own warnings
     registry._load_hand_cached.cache_clear()
 
 

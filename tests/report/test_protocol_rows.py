@@ -117,3 +117,19 @@ def test_a_meta_json_that_is_not_utf8_is_one_line(tmp_path, capsys):
     text = (run / "meta.json").read_text().replace('"method": "ggn"', '"method": "g\xe9n"')
     (run / "meta.json").write_bytes(text.encode("latin-1"))
     one_line(*cli(capsys, "report", str(run))[::2], str(run / "meta.json"), "not UTF-8")
+
+
+@pytest.mark.parametrize("column, value", [("object", "/etc/passwd"), ("hand", "shadow")])
+def test_a_chunk_whose_rows_name_another_pair_is_an_error_naming_it(tmp_path, capsys, column, value):
+    """Rows edited (or a chunk copied under another pair's name) would count under a pair they
+    are not of; every reader refuses them, naming the chunk (found by the fresh probe)."""
+    run = make_run(tmp_path / "cur", allegro(8, 7))
+    chunk = sorted((run / "chunks").glob("*/*.parquet"))[0]
+    table = pq.read_table(chunk, schema=TRIAL_SCHEMA)
+    i = TRIAL_SCHEMA.get_field_index(column)
+    pq.write_table(table.set_column(i, column, pa.array([value] * table.num_rows, pa.string())), chunk)
+    with pytest.raises(GGNError, match="not of the pair its path names") as exc:
+        read_chunks(run)
+    assert str(chunk) in str(exc.value) and value in str(exc.value)
+    code, _, err = cli(capsys, "report", str(run))
+    one_line(code, err, str(chunk), "edited or moved")

@@ -43,8 +43,8 @@ def test_a_resume_after_a_kill_mid_append_finishes(tmp_path, capsys):
     assert "dropped a torn last line" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("minutes", [-3.0, float("nan")])
+@pytest.mark.parametrize("minutes", [-3.0, float("nan"), float("inf")])
 def test_max_minutes_must_be_a_number_not_below_zero(minutes):
-    with pytest.raises(GGNError, match="--max-minutes must be a number of minutes >= 0"):
+    with pytest.raises(GGNError, match=r"--max-minutes must be a number >= 0 \(minutes\), got"):
         RunConfig(max_minutes=minutes)
     assert RunConfig(max_minutes=0.0).max_minutes == 0.0  # stop after the first step
