@@ -43,7 +43,9 @@ stage() {  # one `data synth` line, in stretches when committing
     timeout -s INT -k 120 "$COMMIT_EVERY_S" "${args[@]}" || rc=$?
     snapshot
     [[ $rc -eq 0 ]] && return
-    [[ $rc -eq 124 || $rc -eq 130 ]] || { echo "make_train_v3: synth failed ($rc)"; exit "$rc"; }
+    # 124/130: the stretch ended; 137: it ended but the workers did not stop within 120 s and
+    # were killed (a loaded machine): every finished pair is on disk either way (atomic writes)
+    [[ $rc -eq 124 || $rc -eq 130 || $rc -eq 137 ]] || { echo "make_train_v3: synth failed ($rc)"; exit "$rc"; }
   done
 }
 
