@@ -4,7 +4,8 @@
 ``contact_map`` the aligned-distance contact map with chunked (bounded-memory) pair searches,
 ``data`` / ``train`` / ``checkpoint`` train it on contact maps of the project's training grasps
 (``ggn-bench train gendexgrasp``, from ``cli``), ``upstream`` loads upstream's released state
-dict, ``search`` fits hand poses to a map (Adam on 32 particles) and ``generator`` is the
+dict, ``search`` fits hand poses to a map (Adam on 32 particles, the grasps of a call in one
+batch; ``config.SearchConfig``: upstream's exact search or the CPU one) and ``generator`` is the
 ``gendexgrasp`` method.  See docs/baselines.md (GenDexGrasp) for the method, the sources cited
 throughout and every deviation.
 
@@ -22,7 +23,8 @@ _EXPORTS = {
     "PointNetCVAE": "network", "build_model": "network", "cvae_loss": "losses", "kld_weight": "losses",
     "HandPoints": "contact_map", "contact_values": "contact_map", "particle_search": "search",
     "load_upstream_state_dict": "upstream", "GenDexGraspGenerator": "generator", "GenDexTrainer": "train",
-    "GenDexTrainConfig": "config",
+    "GenDexTrainConfig": "config", "SearchConfig": "config", "fast_search": "config", "exact_search": "config",
+    "search_batch": "search",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -149,6 +149,107 @@ def cpu_budget() -> GenDexConfig:
 BUDGETS: dict[str, Callable[[], GenDexConfig]] = {"cpu": cpu_budget, "full": upstream}
 
 
+PENETRATION_MODES = ("points", "sdf")
+
+# every search field away from upstream is recorded with one of these (``SearchConfig.deviations``);
+# the measured effect of each on success is in docs/baselines.md (GenDexGrasp, "Search on a CPU")
+SEARCH_DEVIATIONS: dict[str, str] = {
+    "particles": "particles {up} -> {value}",
+    "iterations": "Adam iterations {up} -> {value} (chosen from the measured success-against-iterations curve)",
+    "lr": "search learning rate {up} -> {value}",
+    "init_rand_scale": "init_rand_scale {up} -> {value}",
+    "energy_gamma": "energy gamma {up} -> {value}",
+    "penetration_weight": "penetration weight {up} -> {value}",
+    "sigmoid_scale": "contact sigmoid scale {up} -> {value}",
+    "object_points": "the search's contact energy on the first {value} of the {up} object samples that the "
+                     "CVAE map is computed on (i.i.d. surface samples: a {value}-point quadrature of the same map)",
+    "points_per_link": "{value} surface samples per hand link (upstream {up})",
+    "points_per_link_shadow": "{value} surface samples per Shadow hand link (upstream {up})",
+    "barrett_palm_volume_samples": "{value} volume samples for the Barrett palm (upstream {up})",
+    "penetration": "penetration energy = mean depth of the hand points inside the object's signed distance "
+                   "field (ggn_bench/contact/sdf.py: the simulator's convex parts, trilinear on a 64^3 grid) "
+                   "instead of the distance to the nearest object sample when the hand point lies behind its normal",
+    "contact_refresh": "each object point's aligned-nearest hand point is searched every {value} iterations; in "
+                       "between the last one is kept and its aligned distance and gradient recomputed at the new pose",
+}
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """The particle search (inference only, never part of a CVAE checkpoint). ``SearchConfig()`` is
+    upstream's search (``run_grasp_gen.py:21-29``, ``CMapAdam.py``, ``HandModel.py:100-121``);
+    :meth:`deviations` lists every field away from it.  ``batch`` (grasps whose particles are
+    searched together) changes speed only: a batched search gives each grasp the result it gets
+    alone (tested), so it is no deviation."""
+
+    name: str = "exact"
+    particles: int = 32
+    iterations: int = 100
+    lr: float = 5e-3
+    init_rand_scale: float = 0.5
+    energy_gamma: float = 2.0
+    penetration_weight: float = 100.0
+    sigmoid_scale: float = 10.0
+    object_points: int = 2048  # of the n_object_points samples (and map values) of a grasp
+    points_per_link: int = 128
+    points_per_link_shadow: int = 64
+    barrett_palm_volume_samples: int = 1024
+    penetration: str = "points"  # "points" (upstream: nearest object sample) or "sdf"
+    contact_refresh: int = 1  # aligned argmin every k iterations (1: every iteration, upstream)
+    batch: int = 10
+
+    def __post_init__(self) -> None:
+        if self.penetration not in PENETRATION_MODES:
+            raise ValueError(f"penetration must be one of {PENETRATION_MODES}, got {self.penetration!r}")
+        if min(self.particles, self.object_points, self.points_per_link, self.points_per_link_shadow,
+               self.contact_refresh, self.batch) < 1 or self.iterations < 0:
+            raise ValueError("particles, object_points, points per link, contact_refresh and batch must be >= 1, "
+                             "iterations >= 0")
+
+    def deviations(self) -> tuple[str, ...]:
+        """One line per field away from upstream's search."""
+        up = SearchConfig()
+        return tuple(text.format(up=getattr(up, f), value=getattr(self, f)) for f, text in SEARCH_DEVIATIONS.items()
+                     if getattr(self, f) != getattr(up, f))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> SearchConfig:
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_model(cls, cfg: GenDexConfig, **changes: Any) -> SearchConfig:
+        """The search fields a :class:`GenDexConfig` carries (upstream's in every budget)."""
+        return cls(particles=cfg.particles, iterations=cfg.iterations, lr=cfg.search_lr,
+                   init_rand_scale=cfg.init_rand_scale, energy_gamma=cfg.energy_gamma,
+                   penetration_weight=cfg.penetration_weight, sigmoid_scale=cfg.cmap_sigmoid_scale,
+                   object_points=cfg.n_object_points, points_per_link=cfg.points_per_link,
+                   points_per_link_shadow=cfg.points_per_link_shadow,
+                   barrett_palm_volume_samples=cfg.barrett_palm_volume_samples).replace(**changes)
+
+
+def as_search_config(cfg: SearchConfig | GenDexConfig) -> SearchConfig:
+    return cfg if isinstance(cfg, SearchConfig) else SearchConfig.from_model(cfg)
+
+
+def exact_search() -> SearchConfig:
+    """Upstream's search: 32 particles, 100 iterations, exact point distances."""
+    return SearchConfig()
+
+
+def fast_search() -> SearchConfig:
+    """The CPU search (``gendexgrasp``'s default): upstream's 32 particles and 100 iterations, the
+    contact energy on 512 of the map's 2048 points with the aligned argmin searched every 8th
+    iteration, the SDF penetration energy.  About 2 CPU s per grasp on allegro_wo_f2 against 40 s;
+    docs/baselines.md ("Search on a CPU") has the measured cost, energy and success of each change
+    against :func:`exact_search` (fewer iterations or particles cost the most success: not used)."""
+    return SearchConfig(name="fast", penetration="sdf", object_points=512, contact_refresh=8)
+
+
+SEARCHES: dict[str, Callable[[], SearchConfig]] = {"fast": fast_search, "exact": exact_search}
+
+
 @dataclass(frozen=True)
 class GenDexTrainConfig(RunConfig):
     """One training run (``ggn-bench train gendexgrasp``; network and recipe from ``budget``)."""

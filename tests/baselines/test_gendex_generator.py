@@ -77,7 +77,32 @@ def test_grasps_have_the_right_shapes_and_are_reproducible(tiny_checkpoint, sphe
     np.testing.assert_array_equal(batch.q, again.q)
     other = gen.generate(hand, sphere, 2, seed=8)
     assert not np.array_equal(batch.q, other.q)
-    assert batch.info["deviations"] == ["particles 4 (upstream 32)", "iterations 3 (upstream 100)"]
+    assert batch.info["deviations"] == list(gen.search.deviations())
+    assert "particles 32 -> 4" in batch.info["deviations"] and batch.info["search"] == "fast"
+
+
+def test_search_options_batching_and_deviations(tiny_checkpoint, sphere) -> None:
+    """search=exact is upstream's (no deviation); the batch size changes nothing in the grasps;
+    every option away from upstream is listed."""
+    hand = load_hand("barrett")
+    exact = create_generator("gendexgrasp", checkpoint=tiny_checkpoint, search="exact", iterations=2,
+                             particles=3, object_points=64)
+    assert exact.search.penetration == "points" and exact.search.contact_refresh == 1
+    assert exact.deviations == ["particles 32 -> 3", exact.search.deviations()[1],
+                                exact.search.deviations()[2]] and len(exact.deviations) == 3
+    one = create_generator("gendexgrasp", checkpoint=tiny_checkpoint, iterations=2, particles=3, batch=1)
+    three = create_generator("gendexgrasp", checkpoint=tiny_checkpoint, iterations=2, particles=3, batch=3)
+    one.prepare(hand, sphere)
+    a, b = one.generate(hand, sphere, 3, seed=4), three.generate(hand, sphere, 3, seed=4)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.palm_pose, b.palm_pose)
+    assert a.info["batch"] == 1 and b.info["batch"] == 3 and a.info["penetration"] == "sdf"
+    assert problems(a, hand, 3) == [None, None, None]
+    for bad, match in (({"search": "slow"}, "search="), ({"penetration": "mesh"}, "penetration="),
+                       ({"contact_refresh": 0}, "contact_refresh must be >= 1"), ({"batch": "x"}, "integer"),
+                       ({"object_points": 4096}, "exceeds")):
+        with pytest.raises(GGNError, match=match):
+            GenDexGraspGenerator(checkpoint=tiny_checkpoint, **bad)
 
 
 def test_clamp_option_and_bad_options(tiny_checkpoint, sphere) -> None:
