@@ -50,15 +50,6 @@ def _perturbed_root(root: torch.Tensor, seed: int, max_angle: float, trans: floa
     return out
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Small batched linear algebra: one intra-op thread is many times faster on a shared CPU."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 @pytest.fixture(scope="module")
 def clouds() -> dict[str, RobotCloud]:
     return {name: RobotCloud.from_hand(load_hand(name)) for name in CLOUD_HANDS}

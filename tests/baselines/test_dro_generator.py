@@ -19,14 +19,6 @@ from ggn_bench.hands import load_hand
 from tests.baselines.test_dro_training import TINY, make_set, point_object, tiny_run_config
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 @pytest.fixture(scope="module")
 def sphere():
     return point_object("sphere", "sphere")

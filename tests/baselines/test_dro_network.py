@@ -24,15 +24,6 @@ N_ROBOT = N_LINKS * PTS_PER_LINK
 BN_KEYS = ("weight", "bias", "running_mean", "running_var", "num_batches_tracked")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny tensors: intra-op threads only add sync cost (and stall badly on a loaded 2-core box)."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def tiny(**kw) -> DROConfig:
     base = dict(name="tiny", emb_dim=32, latent_dim=8, n_robot_points=N_ROBOT,
                 n_object_points=N_OBJ, k_encoder=8, encoder_conv_dims=(8, 8, 16, 16, 32),

@@ -36,14 +36,6 @@ TINY = DROConfig(name="tiny", emb_dim=32, latent_dim=8, n_robot_points=96, n_obj
 HANDS = ("barrett", "allegro")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def point_object(name: str, kind: str, size: float = 0.04, n: int = 512, seed: int = 0) -> SimpleNamespace:
     """A centred sphere or box point cloud with outward normals (ObjectAsset-like)."""
     rng = np.random.default_rng(seed)

@@ -26,14 +26,6 @@ from baselines.gendexgrasp.search import (
 from ggn_bench.hands import load_hand
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def test_contact_value_of_a_known_configuration() -> None:
     # object point at the origin, normal +z; hand point A 1 cm above it (aligned), B 8 mm to the side
     o = torch.tensor([[0.0, 0.0, 0.0]])

@@ -23,14 +23,6 @@ from tests.baselines.test_gendex_training import (
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 @pytest.fixture(scope="module")
 def sphere():
     return mesh_object("sphere", "sphere")

@@ -32,14 +32,6 @@ from ggn_bench.contact.sdf import SDFQuery, compute_sdf
 from ggn_bench.hands import load_hand
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 @pytest.fixture(scope="module")
 def box():
     mesh = trimesh.creation.box([0.08, 0.06, 0.05])

@@ -39,14 +39,6 @@ TINY = GenDexConfig(name="tiny", latent_dim=8, encoder_dims=(4, 16, 32), pointwi
 HANDS = ("barrett", "allegro")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def mesh_object(name: str, kind: str, size: float = 0.04) -> SimpleNamespace:
     mesh = trimesh.creation.icosphere(2, radius=size) if kind == "sphere" else trimesh.creation.box([2 * size] * 3)
     pts, faces = trimesh.sample.sample_surface(mesh, 256, seed=0)

@@ -32,14 +32,6 @@ TINY = TROConfig(name="tiny", n_object_points=64, sa_npoints=(32, 16, 8), sa_rad
                  n_t_training=2, batch_size=4, lr=1e-3)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def test_quantiser_snaps_to_the_nearest_code_with_a_straight_through_gradient():
     vq = VectorQuantizer(n_e=3, e_dim=2, beta=0.25)
     with torch.no_grad():

@@ -39,14 +39,6 @@ from tests.baselines.test_tro_network import TINY
 HANDS = ("barrett", "allegro")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def point_object(name: str, kind: str, size: float = 0.04, n: int = 256, seed: int = 0) -> SimpleNamespace:
     """A centred sphere or box point cloud with outward normals (ObjectAsset-like)."""
     rng = np.random.default_rng(seed)
