@@ -88,8 +88,10 @@ def main() -> None:
         ref = refs[obj.name]
         T1 = pose_to_matrix(torch.as_tensor(stack(ref["palm_pose"]), dtype=torch.float64))
         q1 = torch.as_tensor(stack(ref["q"]), dtype=torch.float64)
+        tc = gen.info.train_config  # the pairs as the run was trained on
         fp = make_pairs(hg, [points], [(T1, q1)], 64, torch.Generator().manual_seed(0), cfg.translation_scale,
-                        30.0, (0.02, 0.06), 0.5)
+                        tc.get("cone_deg", 30.0), tuple(tc.get("standoff", (0.02, 0.06))), tc.get("rotation_cost", 0.5),
+                        tc.get("start_joint_spread", 0.0), tc.get("joint_cost", 0.0))
         n = fp.x0.shape[0]
         with torch.no_grad():
             octx = model.encode_objects(ob)

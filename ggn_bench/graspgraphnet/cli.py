@@ -56,6 +56,13 @@ def train_command(
         "(see --rollout-steps) and learns to reach x1 from there."))] = DEFAULTS.rollout_fraction,
     rollout_steps: Annotated[int, number_option("--rollout-steps", range=Range(2), help=(
         "Euler steps of the sampler whose states --rollout-fraction trains on."))] = DEFAULTS.rollout_steps,
+    start_joint_spread: Annotated[float, number_option("--start-joint-spread", range=FRACTION, help=(
+        "Not in the paper: start joints drawn within this share of each joint's half-range around "
+        "the open hand (in training and at inference)."))] = DEFAULTS.start_joint_spread,
+    joint_cost: Annotated[float, number_option("--joint-cost", range=Range(0), help=(
+        "Not in the paper: the x0 -> x1 pairing's weight on the RMS normalised joint difference."))] = DEFAULTS.joint_cost,
+    t0_fraction: Annotated[float, number_option("--t0-fraction", range=FRACTION, help=(
+        "Not in the paper: this share of each batch is trained at flow time 0."))] = DEFAULTS.t0_fraction,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
@@ -63,7 +70,8 @@ def train_command(
         **opts.settings, no_cross_attention=no_cross_attention, no_world_edges=no_world_edges,
         direct_regression=direct_regression, objects_per_batch=objects_per_batch,
         grasps_per_object=grasps_per_object, lr=lr, bf16=bf16, device=device, cone_deg=cone_deg,
-        rollout_fraction=rollout_fraction, rollout_steps=rollout_steps)
+        rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, start_joint_spread=start_joint_spread,
+        joint_cost=joint_cost, t0_fraction=t0_fraction)
     train(cfg, opts.resume, ship)
 
 

@@ -82,6 +82,13 @@ class TrainConfig(RunConfig):
     # velocity that reaches x1 from there (the states the sampler visits, not the straight line).
     rollout_fraction: float = 0.0
     rollout_steps: int = 3
+    # Not in the paper (0 = its recipe), the rung-A levers (docs/graspgraphnet.md): start joints
+    # drawn within this share of each joint's half-range around the open hand (at inference too),
+    # the pairing's weight on the RMS normalised joint difference, and the share of each batch
+    # trained at t = 0.
+    start_joint_spread: float = 0.0
+    joint_cost: float = 0.0
+    t0_fraction: float = 0.0
     model: ModelConfig = field(default_factory=ModelConfig)
 
     resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model"}  # the model is compared on its own

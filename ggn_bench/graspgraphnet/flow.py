@@ -57,13 +57,33 @@ def start_palms(points: torch.Tensor, n: int, gen: torch.Generator, standoff: tu
     return T
 
 
-def nearest_targets(T0: torch.Tensor, T1: torch.Tensor, scale: float, rotation_cost: float) -> torch.Tensor:
+def start_joints(hg: HandGraph, n: int, gen: torch.Generator, spread: float = 0.0) -> torch.Tensor:
+    """Start joint vectors (n, J) radians, float64: the open hand, or (``spread`` > 0) the open
+    hand moved by up to ``spread`` of each joint's half-range, uniformly, within the limits.
+
+    A fixed open hand makes every start state's joints alike, so the first velocity must carry
+    all the information about which target a sample is heading to; spread joints give the
+    pairing (see ``joint_cost``) and the network something to tell targets apart by."""
+    open_q = hg.open_q.to(torch.float64).expand(n, -1)
+    if spread <= 0:
+        return open_q  # exactly, not through a normalise round trip: old runs start where they did
+    qn = hg.normalize_q(open_q) + spread * (2 * torch.rand(open_q.shape, generator=gen, dtype=torch.float64) - 1)
+    return hg.denormalize_q(qn.clamp(-1, 1))
+
+
+def nearest_targets(T0: torch.Tensor, T1: torch.Tensor, scale: float, rotation_cost: float,
+                    qn0: torch.Tensor | None = None, qn1: torch.Tensor | None = None,
+                    joint_cost: float = 0.0) -> torch.Tensor:
     """For each start palm (n, 4, 4), the index of the nearest annotated palm among T1 (m, 4, 4):
-    translation distance (scaled units) + ``rotation_cost`` x geodesic angle."""
+    translation distance (scaled units) + ``rotation_cost`` x geodesic angle (+ ``joint_cost`` x
+    the RMS difference of the normalised joints ``qn0`` (n, J) and ``qn1`` (m, J), when given)."""
     dt = torch.cdist(T0[:, :3, 3] * scale, T1[:, :3, 3] * scale)
     tr = torch.einsum("aij,bij->ab", T0[:, :3, :3], T1[:, :3, :3])
     ang = torch.arccos(((tr - 1) / 2).clamp(-1, 1))
-    return (dt + rotation_cost * ang).argmin(dim=1)
+    cost = dt + rotation_cost * ang
+    if joint_cost > 0 and qn0 is not None and qn1 is not None and qn0.shape[1]:
+        cost = cost + joint_cost * torch.cdist(qn0, qn1) / qn0.shape[1] ** 0.5
+    return cost.argmin(dim=1)
 
 
 # ---- training pairs and loss ------------------------------------------------------------------------
@@ -76,18 +96,23 @@ class FlowPairs:
 
 def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[tuple[torch.Tensor, torch.Tensor]],
                per_object: int, gen: torch.Generator, scale: float, cone_deg: float,
-               standoff: tuple[float, float], rotation_cost: float) -> FlowPairs:
+               standoff: tuple[float, float], rotation_cost: float, joint_spread: float = 0.0,
+               joint_cost: float = 0.0) -> FlowPairs:
     """x0 (open hand, approach in a cone around a random annotated grasp's) and x1 (the
     annotated grasp of that object nearest to x0) for ``per_object`` samples per object.
 
-    ``grasps[o]`` = (palm frames (m, 4, 4) float64 metres, q (m, J) radians)."""
+    ``grasps[o]`` = (palm frames (m, 4, 4) float64 metres, q (m, J) radians). With
+    ``joint_spread`` the start joints are drawn around the open hand (:func:`start_joints`) and
+    with ``joint_cost`` the pairing weighs joints too; at 0 (the paper's recipe) no extra random
+    numbers are drawn, so runs without them pair exactly as before."""
     x0s, x1s, ids = [], [], []
     for o, (pts, (T1, q1)) in enumerate(zip(objects_points, grasps)):
         pick = torch.randint(len(T1), (per_object,), generator=gen)
         around = -T1[pick, :3, 2]  # target approach: object -> palm, opposite the palm normal
         T0 = start_palms(pts, per_object, gen, standoff, around, cone_deg)
-        j = nearest_targets(T0, T1, scale, rotation_cost)
-        q0 = hg.open_q.to(torch.float64).expand(per_object, -1)
+        q0 = start_joints(hg, per_object, gen, joint_spread)
+        j = nearest_targets(T0, T1, scale, rotation_cost, hg.normalize_q(q0), hg.normalize_q(q1.to(torch.float64)),
+                            joint_cost)
         x0s.append(state_from_grasp(hg, T0, q0, scale))
         x1s.append(state_from_grasp(hg, T1[j], q1[j], scale))
         ids.append(torch.full((per_object,), o, dtype=torch.long))
@@ -96,10 +121,14 @@ def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[t
 
 def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
                     pairs: FlowPairs, gen: torch.Generator, fixed_t: float | None = None,
-                    rollout_fraction: float = 0.0, rollout_steps: int = 3,
+                    rollout_fraction: float = 0.0, rollout_steps: int = 3, t0_fraction: float = 0.0,
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(t, x_t, target velocity) of a batch: x_t = (1 - t) x0 + t x1 with target x1 - x0,
     t ~ U(0, 1) (0 for direct regression, ``fixed_t`` when given).
+
+    ``t0_fraction`` (not in the paper) puts that share of the samples at t = 0: the first
+    velocity decides a few-step path (docs/graspgraphnet.md, rung A), and under t ~ U(0, 1) it
+    gets no more weight than the easy late times.
 
     ``rollout_fraction`` (not in the paper) replaces that share of the samples by the state x_k
     the model's own ``rollout_steps``-step Euler path reaches after k = 1 .. steps - 1 steps,
@@ -114,6 +143,8 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
         t = x0.new_zeros(B)
     else:
         t = torch.rand(B, generator=gen).to(x0.device)
+        if t0_fraction > 0:
+            t = torch.where((torch.rand(B, generator=gen) < t0_fraction).to(x0.device), torch.zeros_like(t), t)
     xt = (1 - t[:, None]) * x0 + t[:, None] * x1
     target = x1 - x0
     if rollout_fraction > 0 and fixed_t is None and not model.cfg.direct_regression and rollout_steps > 1:
@@ -132,12 +163,13 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
 def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
                        pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
                        fixed_t: float | None = None, rollout_fraction: float = 0.0,
-                       rollout_steps: int = 3) -> dict[str, torch.Tensor]:
+                       rollout_steps: int = 3, t0_fraction: float = 0.0) -> dict[str, torch.Tensor]:
     """MSE(v_palm) + lambda_q MSE(v_q) at the states of :func:`training_states`.
 
     ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
     is worse); the direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
-    t, xt, target = training_states(model, hg, hctx, obj, pairs, gen, fixed_t, rollout_fraction, rollout_steps)
+    t, xt, target = training_states(model, hg, hctx, obj, pairs, gen, fixed_t, rollout_fraction, rollout_steps,
+                                    t0_fraction)
     v = model(hg, hctx, obj, pairs.sample_obj.to(xt.device), xt, t).float()
     loss_palm = ((v[:, :PALM_DIM] - target[:, :PALM_DIM]) ** 2).mean()
     loss_q = ((v[:, PALM_DIM:] - target[:, PALM_DIM:]) ** 2).mean()

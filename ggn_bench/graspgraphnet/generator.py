@@ -33,7 +33,7 @@ from ggn_bench.generators.grasp import GraspBatch
 from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.graspgraphnet.checkpoint import check_hand, load_checkpoint
 from ggn_bench.graspgraphnet.encoders import HandContext
-from ggn_bench.graspgraphnet.flow import integrate, start_palms
+from ggn_bench.graspgraphnet.flow import integrate, start_joints, start_palms
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
@@ -86,6 +86,8 @@ class GraspGraphNetGenerator(GeneratorBase):
                                f"{fld}={getattr(cfg, fld)}; pass the matching checkpoint with --opt checkpoint=PATH")
         train_standoff = self.info.train_config.get("standoff", (0.02, 0.06))
         self.standoff = checked_standoff(standoff if standoff is not None else train_standoff)
+        # start joints as in training (0: the open hand, the paper's recipe and older checkpoints)
+        self.start_joint_spread = float(self.info.train_config.get("start_joint_spread", 0.0))
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
         self._graphs: dict[tuple[str, str], tuple[HandGraph, HandContext]] = {}
         self._hier = HierarchyCache(cfg.levels, cfg.knn_within, cfg.knn_group)
@@ -150,7 +152,7 @@ class GraspGraphNetGenerator(GeneratorBase):
         scale = self.model.cfg.translation_scale
         gen = torch.Generator().manual_seed(int(seed))
         T0 = start_palms(points, n, gen, self.standoff)
-        x0 = state_from_grasp(hg, T0, hg.open_q.to(torch.float64).expand(n, -1), scale).float()
+        x0 = state_from_grasp(hg, T0, start_joints(hg, n, gen, self.start_joint_spread), scale).float()
         octx = self.model.encode_objects(ob)
         sample_obj = torch.zeros(n, dtype=torch.long)
         x = integrate(self.model, hg, hctx, octx, sample_obj, x0, self.steps, self.static_world_edges)

@@ -154,7 +154,7 @@ class Trainer(TrainingLoop):
         chosen = [pairs[i] for i in rng.choice(len(pairs), size=k, replace=False)]
         fp = make_pairs(self.graphs_cpu[hand], [self.points[p.object] for p in chosen], [(p.palm_T, p.q) for p in chosen],
                         cfg.grasps_per_object, gen, cfg.model.translation_scale, cfg.cone_deg,
-                        tuple(cfg.standoff), cfg.rotation_cost)
+                        tuple(cfg.standoff), cfg.rotation_cost, cfg.start_joint_spread, cfg.joint_cost)
         fp.x0, fp.x1, fp.sample_obj = fp.x0.to(self.device), fp.x1.to(self.device), fp.sample_obj.to(self.device)
         ob = object_batch([self.data.objects[p.object] for p in chosen], self.hier, cfg.model.translation_scale, self.device)
         return self.graphs[hand], fp, ob
@@ -168,8 +168,9 @@ class Trainer(TrainingLoop):
             hctx = self.model.hand_context(hg)
             # validation keeps the straight-line objective, so runs with and without rollouts compare
             rollout = cfg.rollout_fraction if self.model.training else 0.0
+            t0_fraction = cfg.t0_fraction if self.model.training else 0.0
             losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t,
-                                        rollout, cfg.rollout_steps)
+                                        rollout, cfg.rollout_steps, t0_fraction)
         return losses, fp.x0.shape[0]
 
 

@@ -209,6 +209,73 @@ def test_start_cone_bounds_the_approach(cone_deg, min_angle_deg):
         assert abs(float(d[:, 2].mean())) < 0.05, "uniform: no bias towards the target's side"
 
 
+def test_start_joints_spread_around_the_open_hand_within_the_limits(hands):
+    from ggn_bench.graspgraphnet.flow import start_joints
+    from ggn_bench.graspgraphnet.handgraph import HandGraph
+
+    hg = HandGraph.from_hand(hands["allegro"], 10.0)
+    open_q = hg.open_q.to(torch.float64)
+    fixed = start_joints(hg, 50, torch.Generator().manual_seed(0))
+    assert torch.equal(fixed, open_q.expand(50, -1)), "spread 0 is the paper's open hand"
+    q = start_joints(hg, 4000, torch.Generator().manual_seed(0), spread=0.3)
+    dn = hg.normalize_q(q) - hg.normalize_q(open_q)
+    assert float(dn.abs().max()) <= 0.3 + 1e-9
+    assert float(dn.abs().max()) > 0.29, "the whole spread is used"
+    assert bool((q >= hg.lower.double() - 1e-9).all() and (q <= hg.upper.double() + 1e-9).all())
+
+
+def test_joint_cost_pairs_on_the_joints_too():
+    """Two targets with one palm and different joints: the palm alone cannot tell them apart, a
+    joint cost picks the one whose joints the start is closest to."""
+    from ggn_bench.graspgraphnet.flow import nearest_targets
+
+    T0, T1 = torch.eye(4, dtype=torch.float64).expand(3, 4, 4), torch.eye(4, dtype=torch.float64).expand(2, 4, 4)
+    T1 = T1.clone()
+    T1[1, 0, 3] = 1e-4  # target 1 a hair farther in the palm
+    qn0 = torch.tensor([[0.9, 0.9], [-0.9, -0.9], [0.8, 0.7]], dtype=torch.float64)
+    qn1 = torch.tensor([[-1.0, -1.0], [1.0, 1.0]], dtype=torch.float64)
+    assert nearest_targets(T0, T1, 10.0, 0.5).tolist() == [0, 0, 0]
+    assert nearest_targets(T0, T1, 10.0, 0.5, qn0, qn1, joint_cost=1.0).tolist() == [1, 0, 1]
+
+
+def test_t0_fraction_puts_that_share_of_the_batch_at_time_zero(tmp_path, tiny_set, hands):
+    from ggn_bench.graspgraphnet.flow import training_states
+
+    tr = Trainer(tiny_config(tmp_path, hands=("barrett",)), tiny_set, hands)
+    hg, fp, ob = tr._batch("barrett", tr.train_pairs["barrett"], np.random.default_rng(0), torch.Generator().manual_seed(0))
+    octx, hctx = tr.model.encode_objects(ob), tr.model.hand_context(hg)
+    def times(frac):
+        return training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1), t0_fraction=frac)
+    t_plain, xt_plain, _ = times(0.0)
+    t, xt, target = times(1.0)
+    assert bool((t == 0).all()) and torch.equal(xt, fp.x0) and torch.allclose(target, fp.x1 - fp.x0)
+    assert bool((t_plain > 0).all()), "0 keeps t ~ U(0, 1)"
+    t_half, _, _ = times(0.5)
+    assert 0 < int((t_half == 0).sum()) < len(t_half)
+    assert torch.equal(t_half[t_half > 0], t_plain[t_half > 0]), "the other samples keep their times"
+
+
+def test_generator_starts_joints_as_the_run_trained(tmp_path, tiny_set, hands, objects, tiny_checkpoint, monkeypatch):
+    """A checkpoint trained with spread start joints starts inference from spread joints; one
+    trained without (the tiny checkpoint) from the open hand. The flow is replaced by the
+    identity so that the generated joints are the start joints."""
+    from ggn_bench.generators.registry import create_generator
+    from ggn_bench.graspgraphnet import generator as module
+
+    monkeypatch.setattr(module, "integrate", lambda model, hg, hctx, octx, sample_obj, x0, *a: x0)
+    cfg = dataclasses.replace(tiny_config(tmp_path, steps=1, hands=("barrett",)), start_joint_spread=0.5)
+    Trainer(cfg, tiny_set, hands).run()
+    hand, obj = hands["barrett"], objects["sphere"]
+    spread, plain = (create_generator("graspgraphnet", checkpoint=str(c)) for c in (tmp_path / "model.pt", tiny_checkpoint))
+    assert (spread.start_joint_spread, plain.start_joint_spread) == (0.5, 0.0)
+    q_spread, q_plain = (np.asarray(g.generate(hand, obj, 64, seed=1).q) for g in (spread, plain))
+    half_range = (hand.upper - hand.lower) / 2
+    assert np.allclose(q_plain, hand.open_q, atol=1e-5)
+    dev = np.abs(q_spread - hand.open_q) / half_range
+    assert dev.max() <= 0.5 + 1e-5 and dev.max() > 0.3
+    assert np.array_equal(q_spread, np.asarray(spread.generate(hand, obj, 64, seed=1).q)), "deterministic for a seed"
+
+
 def _cli_config(monkeypatch, *args: str) -> TrainConfig:
     """The config ``ggn-bench train graspgraphnet ARGS`` trains with (training itself stubbed out)."""
     from typer.testing import CliRunner
@@ -248,12 +315,14 @@ def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
                       "--checkpoint-every", "5", "--log-every", "2", "--no-cross-attention", "--no-world-edges",
                       "--direct-regression", "--cone-deg", "180", "--val-objects", "1",
                       "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4",
-                      "--state-dir", str(tmp_path / "state"))
+                      "--state-dir", str(tmp_path / "state"), "--start-joint-spread", "0.3", "--joint-cost", "2",
+                      "--t0-fraction", "0.25")
     assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
                               objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
                               device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
                               val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
-                              rollout_steps=4, state_dir=str(tmp_path / "state"), model=ModelConfig(cross_attention=False, world_edges=False,
+                              rollout_steps=4, state_dir=str(tmp_path / "state"), start_joint_spread=0.3,
+                              joint_cost=2.0, t0_fraction=0.25, model=ModelConfig(cross_attention=False, world_edges=False,
                                                                  direct_regression=True))
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
     defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
