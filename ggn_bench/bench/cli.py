@@ -76,6 +76,7 @@ def run_command(
     ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
     sim_backend: Annotated[str, typer.Option("--sim-backend", help="Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' (ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md).")] = "sapien",
     early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help="Stop a trial once its failure is certain (the same outcome as the full simulation; docs/reproducibility.md); --no-early-exit simulates every step.")] = True,
+    grasp_metrics: Annotated[bool, typer.Option("--grasp-metrics/--no-grasp-metrics", help="Compute each grasp's quality metrics (Q1, force closure, contacts; docs/metrics.md) in the workers; --no-grasp-metrics leaves them for `ggn-bench metrics RUN`. Not part of the run's identity.")] = True,
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.generators.registry import create_generator
@@ -87,7 +88,7 @@ def run_command(
         grasps=grasps, seed=seed, workers=workers, out=out, options=parse_options(opt or []),
         protocol=Protocol(max_penetration_mm=max_penetration, early_exit=early_exit), hand_source=hand_source,
         object_preset=preset, object_scale=scale, time_limit_s=time_limit,
-        executor=executor, ray_address=ray_address, sim_backend=sim_backend,
+        executor=executor, ray_address=ray_address, sim_backend=sim_backend, grasp_metrics=grasp_metrics,
     )
     cfg.validate()  # before the progress bar opens, so that an error is one clean line
     generator = create_generator(cfg.method, **cfg.options)

@@ -30,7 +30,8 @@ from ggn_bench.report.tables import build_tables
 from ggn_bench.store import RunMeta
 
 PLOT_CAPTIONS = {"success": "Success per hand (95% Wilson intervals)", "per_object": "Per-object success",
-                 "ablations": "Ablations: difference to the default run (forest plot)"}
+                 "ablations": "Ablations: difference to the default run (forest plot)",
+                 "roc": "How well each grasp metric predicts success: ROC curves, AUC in the legend (docs/metrics.md)"}
 
 # draws every viewer once plotly has loaded; data-viewers-drawn tells a test (or a reader) it is done
 INIT_VIEWERS = """

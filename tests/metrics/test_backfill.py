@@ -119,8 +119,12 @@ def test_a_missing_hand_source_is_one_line_naming_meta_json(tmp_path, sphere, ca
 def test_new_runs_store_the_metrics_and_the_command_gives_the_same_values(tmp_path, sphere, capsys):
     base = dict(method="heuristic", hands=("allegro",), objects=(sphere,), grasps=2)
     with_m = read_chunks(run_benchmark(RunConfig(**base, out=tmp_path / "a")).run_dir)
-    without = run_benchmark(RunConfig(**base, out=tmp_path / "b", grasp_metrics=False)).run_dir
+    code, _, err = cli(capsys, "run", "--method", "heuristic", "--hand", "allegro", "--objects", sphere, "--grasps", "2",
+                       "--out", str(tmp_path / "b"), "--no-grasp-metrics")
+    assert code == 0, err
+    without = find_runs([tmp_path / "b"])[0]
     assert with_m["metrics_version"].eq(1).all() and read_chunks(without)["metrics_version"].isna().all()
+    assert read_chunks(without)["success"].tolist() == with_m["success"].tolist(), "the same trials, metrics aside"
     assert cli(capsys, "metrics", str(without))[0] == 0
     later = read_chunks(find_runs([tmp_path / "b"])[0])
     for col in METRIC_COLUMNS:

@@ -133,6 +133,33 @@ def test_no_viewer_no_plotly(reference_subset, tmp_path: Path) -> None:
     assert summary.size_bytes < 400_000 and "None embedded (--max-3d 0)" in text
 
 
+def test_grasp_metrics_are_on_the_page_with_their_auc_table_and_roc_plot(reference_subset, tmp_path: Path) -> None:
+    """Rows with grasp metrics (values made up here, related to success; computing them is
+    tested in tests/metrics) give the page the report's metric tables and the ROC figure."""
+    from ggn_bench.metrics.columns import METRICS_VERSION
+
+    df, metas, runs = reference_subset
+    df = df.copy()
+    rng = np.random.default_rng(0)
+    ok = df["success"].fillna(False).to_numpy(dtype=float)
+    n = len(df)
+    df["q1"] = 0.05 * ok + rng.uniform(0, 0.05, n)
+    df["dfc"] = 2.0 - ok + rng.uniform(0, 1, n)
+    df["qp_residual"] = rng.uniform(0, 1, n)
+    df["contact_count"] = (2 + 2 * ok + rng.integers(0, 2, n)).astype("int64")
+    df["contact_distance_mm"] = rng.uniform(0, 10, n)
+    df["self_penetration_mm"] = rng.uniform(0, 1, n)
+    df["metrics_version"] = METRICS_VERSION
+    text, summary = build_page(df, metas, PageRequest(runs, tmp_path / "r.html", max_3d=0, renders=0, max_rendered=0))
+    for title in ("Grasp metrics: force closure", "Grasp metrics: contacts and penetration",
+                  "How well each grasp metric predicts success (ROC AUC)"):
+        assert f"{title}</" in text, title
+    assert "How well each grasp metric predicts success: ROC curves" in text, "the ROC figure with its caption"
+    plain, plain_summary = build_page(*reference_subset[:2], PageRequest(runs, tmp_path / "p.html", max_3d=0, renders=0,
+                                                                         max_rendered=0))
+    assert "ROC AUC" not in plain and plain_summary.plots == summary.plots - 1, "runs without metrics: no metric sections"
+
+
 def test_report_command_writes_the_page_from_runs_found_deeper(tmp_path: Path, capsys) -> None:
     from ggn_bench.cli import main
 
