@@ -39,10 +39,10 @@ from ggn_bench.fileio import atomic_write, lock_folder, stale_temporaries
 
 SCHEMA_VERSION = 1
 DEFAULT_PRESET = "fast"  # the object processing preset of ``run`` when none is given
-# the simulators of ``run --sim-backend`` (sim/sapien_eval.py, sim/maniskill_eval.py); a run or
-# row made before the backend was recorded was simulated by SAPIEN and reads back as it
-SIM_BACKENDS = ("sapien", "maniskill")
-DEFAULT_SIM_BACKEND = "sapien"
+# A storage fact, not a choice (the backends and the default are sim/backends.py's): every run
+# and row made before the simulator was recorded ran in SAPIEN, reads back as it, and a run on it
+# keeps the identity it had then
+UNRECORDED_SIM_BACKEND = "sapien"
 
 # One row per trial. Columns a report may rely on.
 TRIAL_SCHEMA = pa.schema(
@@ -66,7 +66,7 @@ TRIAL_SCHEMA = pa.schema(
         ("contact_links", pa.int64()),  # hand links touching the object after the squeeze
         ("sim_seconds", pa.float64()),
         ("failure", pa.string()),  # null when the trial ran; else why it could not (generator error, NaN, ...)
-        ("sim_backend", pa.string()),  # SIM_BACKENDS; chunks written before it existed read as "sapien"
+        ("sim_backend", pa.string()),  # sim.backends.SIM_BACKENDS; chunks written before it read as "sapien"
         # the exact early exit ended the trial after this many simulator steps (null: every step ran)
         ("stopped_at_step", pa.int64()),
         # grasp-quality metrics of the grasp as generated (docs/metrics.md); null in chunks made
@@ -113,9 +113,9 @@ class RunMeta:
     # every option's value as the method ran it: --opt values over the factory's defaults
     # (provenance, not hashed; empty for runs made before it was recorded)
     resolved_options: dict[str, Any] = field(default_factory=dict)
-    # the simulator (SIM_BACKENDS): part of the identity when not the default, so a run made
-    # before it was recorded keeps its id and reads as "sapien"
-    sim_backend: str = DEFAULT_SIM_BACKEND
+    # the simulator (sim.backends.SIM_BACKENDS): part of the identity when not SAPIEN, so a run
+    # made before it was recorded keeps its id and reads as SAPIEN
+    sim_backend: str = UNRECORDED_SIM_BACKEND
 
     def identity(self) -> dict[str, Any]:
         ident = {
@@ -127,7 +127,7 @@ class RunMeta:
             ident["object_preset"] = self.object_preset
         if self.object_scale is not None:
             ident["object_scale"] = self.object_scale
-        if self.sim_backend != DEFAULT_SIM_BACKEND:
+        if self.sim_backend != UNRECORDED_SIM_BACKEND:
             ident["sim_backend"] = self.sim_backend
         if self.hand_source_digest is not None:
             ident["hand_source"] = self.hand_source_digest
@@ -325,7 +325,7 @@ def read_chunks(run_dir: Path, protocol_hash: str | None = None) -> pd.DataFrame
     if not frames:
         return TRIAL_SCHEMA.empty_table().to_pandas()
     df = pd.concat(frames, ignore_index=True)
-    df["sim_backend"] = df["sim_backend"].fillna(DEFAULT_SIM_BACKEND)  # chunks from before it was recorded
+    df["sim_backend"] = df["sim_backend"].fillna(UNRECORDED_SIM_BACKEND)  # chunks from before it was recorded
     return df
 
 

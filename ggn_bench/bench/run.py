@@ -33,11 +33,11 @@ from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch, problems
 from ggn_bench.generators.registry import create_generator, option_defaults
 from ggn_bench.metrics.columns import missing_metrics
+from ggn_bench.sim.backends import DEFAULT_SIM_BACKEND, check_backend, make_evaluator
 from ggn_bench.sim.protocol import Protocol
+from ggn_bench.sim.trial import failed_trial
 from ggn_bench.store import (
     DEFAULT_PRESET,
-    DEFAULT_SIM_BACKEND,
-    SIM_BACKENDS,
     TRIAL_SCHEMA,
     Run,
     RunMeta,
@@ -75,8 +75,7 @@ class RunConfig:
         from ggn_bench.objects.process import PRESETS
 
         check_executor(self.executor, self.ray_address)
-        if self.sim_backend not in SIM_BACKENDS:
-            raise GGNError(f"--sim-backend '{self.sim_backend}': choose one of {', '.join(SIM_BACKENDS)}")
+        check_backend(self.sim_backend)
         if self.sim_backend == "maniskill" and importlib.util.find_spec("mani_skill") is None:
             raise GGNError("--sim-backend maniskill needs ManiSkill3, which is not installed: "
                            "pip install -e \".[gpu]\" (docs/maniskill.md)")
@@ -214,18 +213,6 @@ def _object_args(cfg: RunConfig, obj_name: str) -> dict[str, Any]:
     return object_args(cfg.object_preset, cfg.object_scale, obj_name)
 
 
-def make_evaluator(sim_backend: str, hand, obj, protocol: Protocol):
-    """The evaluator of ``--sim-backend``: SAPIEN's CPU one, or ManiSkill3's (CPU backend here,
-    one environment per process; ``sim/maniskill_eval.py``)."""
-    if sim_backend == "maniskill":  # importing it without ManiSkill3 raises a GGNError naming the extra
-        from ggn_bench.sim.maniskill_eval import ManiSkillEvaluator
-
-        return ManiSkillEvaluator(hand, obj, protocol)
-    from ggn_bench.sim.sapien_eval import GraspEvaluator
-
-    return GraspEvaluator(hand, obj, protocol)
-
-
 def simulate_job(hand_name: str, hand_source: str | None, obj_name: str, load_args: dict, protocol: dict,
                  q: np.ndarray, root_T: np.ndarray, sim_backend: str = DEFAULT_SIM_BACKEND,
                  grasp_metrics: bool = True) -> list[dict]:
@@ -263,8 +250,6 @@ def _metrics_of(hand, obj, friction: float, q: np.ndarray, root_T: np.ndarray) -
 
 
 def _simulator_failure(reason: str) -> dict:
-    from ggn_bench.sim.sapien_eval import failed_trial
-
     return dataclasses.asdict(failed_trial(reason))
 
 

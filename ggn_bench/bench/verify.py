@@ -227,9 +227,9 @@ def verify_run(run_dir: Path, *, pairs: int = 5, per_pair: int = 4, seed: int = 
     simulator backend.
 
     The object preset, scale and hand source are the run's own (from meta.json) unless given."""
-    from ggn_bench.bench.run import make_evaluator
     from ggn_bench.hands import load_hand
     from ggn_bench.objects import load_object, object_args
+    from ggn_bench.sim.backends import make_evaluator
 
     meta = load_meta(run_dir)
     protocol = Protocol.from_dict(meta.protocol)

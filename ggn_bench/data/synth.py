@@ -199,14 +199,15 @@ class PairSynthesizer:
     """Synthesis state for one (hand, object): the SDF, hull, hand geometry and evaluator."""
 
     def __init__(self, hand: HandModel, obj, cfg: SynthConfig) -> None:
-        from ggn_bench.sim.sapien_eval import GraspEvaluator
+        from ggn_bench.sim.backends import make_evaluator
 
         self.hand, self.obj, self.cfg = hand, obj, cfg
         self.geo = HandGeometry.build(hand)
         self.slots = ContactSlots.build(self.geo, cfg.n_contact, cfg.contact_rule)
         self.sdf = SDFQuery(load_sdf(obj, cfg.sdf_resolution))
         self.hull = trimesh.util.concatenate(list(obj.convex_parts)).convex_hull
-        self.evaluator = GraspEvaluator(hand, obj, cfg.protocol)
+        # named, not the default: every grasp of a training set is validated in SAPIEN
+        self.evaluator = make_evaluator("sapien", hand, obj, cfg.protocol)
         self.settler = FingerSettler(hand)
         self.thumbs = thumb_fingers(hand)
         self._hand_hash = hand.spec.content_hash()

@@ -51,13 +51,8 @@ from ggn_bench.sim.hand_physics import (
     virtual_joint_values,
 )
 from ggn_bench.sim.protocol import Protocol
-from ggn_bench.sim.sapien_eval import (
-    GraspEvaluator,
-    SimObject,
-    SimulatorError,
-    TrialResult,
-    failed_trial,
-)
+from ggn_bench.sim.sapien_eval import GraspEvaluator
+from ggn_bench.sim.trial import SimObject, SimulatorError, TrialResult, failed_trial
 
 INSTALL_HINT = 'pip install -e ".[gpu]" (ManiSkill3; keeps the pinned torch: see docs/maniskill.md)'
 try:

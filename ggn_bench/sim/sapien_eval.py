@@ -16,13 +16,10 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol as TypingProtocol
 
 import numpy as np
 import torch
-import trimesh
 
 from ggn_bench.contact.penetration import part_planes, penetration_depth
 from ggn_bench.contact.squeeze import squeeze_targets
@@ -41,6 +38,7 @@ from ggn_bench.sim.hand_physics import (
     virtual_joint_values,
 )
 from ggn_bench.sim.protocol import Protocol
+from ggn_bench.sim.trial import SimObject, SimulatorError, TrialResult, failed_trial
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # "Failed to find system libvulkan": harmless on the CPU
@@ -48,31 +46,6 @@ with warnings.catch_warnings():
 
 
 GIVE_UP_CHECK = 20  # simulator steps between the distance checks of ``give_up_beyond_m``
-
-
-class SimObject(TypingProtocol):
-    """What the simulator needs of an object (ObjectAsset satisfies it)."""
-
-    name: str
-    convex_parts: list[trimesh.Trimesh]
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    success: bool
-    final_displacement_m: float
-    squeeze_displacement_m: float
-    penetration_mm: float
-    contact_links: int
-    sim_seconds: float
-    failure: str | None = None  # the simulator refused the trial (the row records why)
-    # the exact early exit (sim/early_exit.py) stopped the trial after this many simulator steps,
-    # its failure certain; the displacements are then the closed form's (None: simulated in full)
-    stopped_at_step: int | None = None
-
-
-class SimulatorError(RuntimeError):
-    """The simulator refused a hand or a trial; the message names the hand (and link)."""
 
 
 def _configure(protocol: Protocol) -> None:
@@ -335,9 +308,3 @@ class GraspEvaluator:
                            squeeze_displacement_m=stop.squeeze_displacement_m if squeeze is None else squeeze,
                            penetration_mm=float(pen), contact_links=contacts,
                            sim_seconds=time.perf_counter() - t0, stopped_at_step=stop.step)
-
-
-def failed_trial(reason: str) -> TrialResult:
-    """A trial the simulator could not run: a failure, with the reason for the row."""
-    nan = float("nan")
-    return TrialResult(False, nan, nan, nan, -1, 0.0, failure=reason)
