@@ -1,4 +1,4 @@
-"""Robot hands: specs, kinematic graphs with batched FK, finger ablation and the registry.
+"""Robot hands: specs, kinematic graphs with batched FK, generated variants and the registry.
 
 Names load on first use, so that ``ggn_bench.hands.names`` (the paper's hand order and the
 variant names, which the report needs) imports no torch or trimesh.

@@ -2,29 +2,37 @@
 
 The finger's subtree (its root joint, the links below it and everything attached) is cut
 from the URDF; the spec loses the finger and every joint-keyed entry of the removed joints,
-so links, joints and the actuated dimension all shrink together.
+so links, joints and the actuated dimension all shrink together. Made from another variant
+(``allegro_s1.2_wo_f2``), the spec also names that parent (``derived_from``); made from a base
+hand, it is byte for byte what it has always been.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 from ggn_bench.errors import HandError
-from ggn_bench.hands.names import variant_name
+from ggn_bench.hands.derive import pruned
+from ggn_bench.hands.names import parse_hand_name, variant_name
 from ggn_bench.hands.spec import SPEC_FILENAME, HandSpec
 from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf, subtree_links
 
 
-def ablate_hand(spec: HandSpec, remove: Sequence[str], out_root: Path) -> HandSpec:
-    """Write ``out_root/<variant>/{<variant>.urdf, spec.yaml}`` and return the variant's spec."""
+def ablate_hand(spec: HandSpec, remove: Sequence[str], out_root: Path, name: str | None = None) -> HandSpec:
+    """Write ``out_root/<variant>/{<variant>.urdf, spec.yaml}`` and return the variant's spec.
+
+    ``name`` is the variant's name where the grammar spells it otherwise than ``<hand>_wo_f<k>``
+    (``allegro_wo_f1_f2d``: F1 removed from ``allegro_wo_f2d``)."""
     if not remove:
         raise HandError(f"hand '{spec.name}': name at least one finger to remove")
     removed = [spec.finger(r) for r in remove]
     kept = tuple(f for f in spec.fingers if f not in removed)
     if not kept:
         raise HandError(f"hand '{spec.name}': cannot remove every finger")
-    name = variant_name(spec.name, [f.id for f in removed])
+    name = name or _name(spec.name, [f.id for f in removed])
     tree = read_urdf_tree(spec.urdf)
     gone_links: set[str] = set()
     for f in removed:
@@ -49,17 +57,25 @@ def ablate_hand(spec: HandSpec, remove: Sequence[str], out_root: Path) -> HandSp
         urdf=urdf_path.resolve(),
         description=f"{spec.description} without {label}",
         fingers=kept,
-        abduction_joints=tuple(j for j in spec.abduction_joints if j not in gone_joints),
-        squeeze_link_dir_overrides={k: v for k, v in spec.squeeze_link_dir_overrides.items() if k not in gone_joints},
-        excluded_links=tuple(x for x in spec.excluded_links if x not in gone_links),
-        open_q={k: v for k, v in spec.open_q.items() if k not in gone_joints},
-        contact_candidates={k: v for k, v in spec.contact_candidates.items() if k not in gone_links},
+        **pruned(spec, gone_links, gone_joints),
+        locked_q={k: v for k, v in spec.locked_q.items() if k not in gone_joints},
         ablations=(),
         reference=None,
         base_hand=spec.base_hand or spec.name,
         removed_fingers=tuple(sorted({*spec.removed_fingers, *(f.id for f in removed)})),
         base_hash=base_hash,
+        derived_from=spec.name if spec.base_hand else None,
         spec_path=(out_dir / SPEC_FILENAME).resolve(),
     )
     variant.dump(out_dir / SPEC_FILENAME)
     return variant
+
+
+def _name(hand: str, finger_ids: Sequence[str]) -> str:
+    """``allegro`` without F2 -> ``allegro_wo_f2``; from a variant, the grammar's one spelling
+    (``allegro_wo_f2d`` without F1 -> ``allegro_wo_f1_f2d``)."""
+    parsed = parse_hand_name(hand)
+    if not parsed.is_variant or not all(re.fullmatch(r"F\d+", f, re.IGNORECASE) for f in finger_ids):
+        return variant_name(hand, finger_ids)
+    gone = {*parsed.removed, *(int(f[1:]) for f in finger_ids)}
+    return dataclasses.replace(parsed, removed=tuple(sorted(gone))).name

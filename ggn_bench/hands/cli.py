@@ -1,4 +1,4 @@
-"""``ggn-bench hands ...``: list, inspect, ablate, check and register hands."""
+"""``ggn-bench hands ...``: list, inspect, ablate or generate variants, check and register hands."""
 
 from __future__ import annotations
 
@@ -15,8 +15,10 @@ from ggn_bench.errors import GGNError
 from ggn_bench.hands import registry
 from ggn_bench.hands.ablate import ablate_hand
 from ggn_bench.hands.model import HandModel
+from ggn_bench.hands.names import parse_hand_name, variant_label
 from ggn_bench.hands.spec import load_spec
 from ggn_bench.hands.urdf import read_urdf_tree
+from ggn_bench.hands.variants import derive_variant
 
 app = typer.Typer(no_args_is_help=True, help="Robot hands: list, show, ablate, check, add.")
 out = Console(highlight=False)
@@ -28,13 +30,15 @@ HandSource = Annotated[
                  "(the layout of the multi-hand literature) instead of the shipped descriptions."),
 ]
 AsJson = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")]
+AllHands = Annotated[bool, typer.Option("--all", help="Also list the variant families (scaled, finger-scaled, "
+                                        "distal, locked, two-finger) of each base hand.")]
 
 
 @app.command("list")
-def list_cmd(hand_source: HandSource = None, as_json: AsJson = False) -> None:
-    """Every registered hand with its size."""
+def list_cmd(hand_source: HandSource = None, as_json: AsJson = False, all_hands: AllHands = False) -> None:
+    """Every registered hand with its size (with --all, the variant families too)."""
     rows, broken = [], []
-    for e in registry.registered_hands(warn=False):
+    for e in registry.registered_hands(warn=False, families=all_hands):
         error = e.error
         if error is None:
             try:
@@ -46,7 +50,7 @@ def list_cmd(hand_source: HandSource = None, as_json: AsJson = False) -> None:
         if error is not None:
             broken.append({"name": e.name, "kind": e.kind, "error": error})
             continue
-        rows.append({"kind": e.kind, **hand.summary()})
+        rows.append({"kind": e.kind, **({"family": e.family} if e.family else {}), **hand.summary()})
     if as_json:
         print(json.dumps(rows + broken, indent=2))
         return
@@ -61,9 +65,11 @@ def list_cmd(hand_source: HandSource = None, as_json: AsJson = False) -> None:
         fingers = " ".join(f["id"] for f in r["fingers"])
         if r["kind"] == "ablation":
             source = f"{r['base_hand']} without {' '.join(registry.get_spec(r['name'], hand_source).removed_fingers)}"
+        elif r["kind"] == "variant":
+            source = f"{r['base_hand']} {variant_label(r['name'], with_base=False)}"
         else:
             source = Path(r["urdf"]).name
-        t.add_row(r["name"], r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers, source)
+        t.add_row(r["name"], r.get("family") or r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers, source)
     for r in broken:
         t.add_row(r["name"], f"{r['kind']} (broken)", "-", "-", "-", "-", "[red]cannot be loaded, see below[/]")
     out.print(t)
@@ -108,6 +114,26 @@ def ablate_cmd(
 
     spec = registry.get_spec(hand, hand_source)
     variant = ablate_hand(spec, remove, out_dir or paths.generated_hands_dir())
+    model = HandModel(variant)
+    out.print(f"wrote {variant.spec_path.parent}: {variant.name} with {len(model.link_names)} links, "
+              f"{model.dof} DoF, fingers {' '.join(f.id for f in variant.fingers)}")
+
+
+@app.command("generate")
+def generate_cmd(
+    name: Annotated[str, typer.Argument(help="A variant name: allegro_s1.2, shadow_f2l1.3, allegro_wo_f2d, "
+                                        "allegro_lock_f3, allegro_s1.2_wo_f2, ...")],
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Output root (default hands/generated).")] = None,
+    hand_source: HandSource = None,
+) -> None:
+    """Write the URDF and spec of a variant (every step of its name) and check them."""
+    parsed = parse_hand_name(name)
+    if not parsed.is_variant:
+        raise GGNError(f"'{name}' is no variant name: write <hand> plus suffixes, e.g. {name}_s1.2 (docs/hands.md)")
+    if out_dir is None:
+        variant = registry.get_spec(name, hand_source)
+    else:
+        variant = derive_variant(registry.get_spec(parsed.base, hand_source), parsed, out_dir, name)
     model = HandModel(variant)
     out.print(f"wrote {variant.spec_path.parent}: {variant.name} with {len(model.link_names)} links, "
               f"{model.dof} DoF, fingers {' '.join(f.id for f in variant.fingers)}")

@@ -144,6 +144,11 @@ class HandModel:
         if not_actuated:
             raise HandError(f"{where}: open_q joints {', '.join(not_actuated)} are not actuated joints "
                             f"(fixed or mimic) of {self.urdf_path.name}")
+        locked_movable = [j for j in self.spec.locked_q if j in self.movable_joint_names]
+        need("locked_q joints", self.spec.locked_q, known_j, urdf_j)
+        if locked_movable:
+            raise HandError(f"{where}: locked_q joints {', '.join(locked_movable)} are movable in "
+                            f"{self.urdf_path.name}; a locked joint must be fixed there")
         owner: dict[str, str] = {}
         for f in self.spec.fingers:
             links = subtree_links(self._tree, self._tree.joints[f.root_joint].find("child").get("link"))

@@ -1,8 +1,9 @@
 """Hand names -> specs and models, in one place for every consumer.
 
 Names resolve in this order: a base hand shipped in ``hands/<name>/spec.yaml``, a hand the
-user registered (``ggn-bench hands add``), or a finger-removal variant ``<hand>_wo_f<k>[_f<j>]``
-of either, generated on first use and regenerated when its base changes. With a hand source
+user registered (``ggn-bench hands add``), or a variant of either (finger removal
+``<hand>_wo_f<k>[_f<j>]`` and the other families of :mod:`ggn_bench.hands.names`), generated on
+first use and regenerated when its base changes. With a hand source
 (``--hand-source PATH`` or ``GGN_HAND_SOURCE``), base hands are built from the literature's
 reference URDFs found there instead of the shipped descriptions.
 """
@@ -19,11 +20,22 @@ from pathlib import Path
 
 from ggn_bench import paths
 from ggn_bench.errors import GGNError, HandError, warn_once
-from ggn_bench.hands.ablate import ablate_hand
 from ggn_bench.hands.model import HandModel
-from ggn_bench.hands.names import is_variant, parse_variant, variant_name
+from ggn_bench.hands.names import (
+    FAMILIES,
+    GRAMMAR,
+    HandName,
+    family_members,
+    hand_sort_key,
+    is_variant,
+    parse_hand_name,
+    variant_name,
+)
 from ggn_bench.hands.spec import SPEC_FILENAME, HandSpec, load_spec
 from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf
+from ggn_bench.hands.variants import derive_variant
+
+GROUPS = ("all", "base", "ablations", "user", "variants", *FAMILIES)
 
 
 @dataclass(frozen=True)
@@ -31,9 +43,10 @@ class HandEntry:
     """One registered hand name and where it comes from."""
 
     name: str
-    kind: str  # "base" | "user" | "ablation"
+    kind: str  # "base" | "user" | "ablation" | "variant"
     base: str | None = None
     removed: tuple[str, ...] = ()
+    family: str | None = None  # of a "variant": scaled, finger-scaled, distal, locked, two-finger
     error: str | None = None  # why this hand cannot be loaded (a broken spec); None if it can
 
 
@@ -57,8 +70,9 @@ def hand_source_from_env() -> Path | None:
     return Path(env).expanduser() if env else None
 
 
-def registered_hands(warn: bool = True) -> list[HandEntry]:
-    """Base and user hands, then each base hand's registered ablations, in a stable order.
+def registered_hands(warn: bool = True, families: bool = False) -> list[HandEntry]:
+    """Base and user hands, then each base hand's registered ablations, in a stable order; with
+    ``families``, then the variant-family members of each base hand (``names.FAMILY_MEMBERS``).
 
     A user hand whose spec cannot be read is still listed, with ``error`` set (and, with
     ``warn``, one line on stderr naming its file), so that one broken user hand does not hide
@@ -80,18 +94,27 @@ def registered_hands(warn: bool = True) -> list[HandEntry]:
             continue
         out.append(e)
         variants += [HandEntry(variant_name(e.name, [f.id]), "ablation", e.name, (f.id,)) for f in found]
-    return out + variants
+    members = []
+    if families:
+        for e in out:
+            if e.kind == "base" and e.error is None:
+                members += [HandEntry(n, "variant", e.name, tuple(f"F{k}" for k in parse_hand_name(n).removed),
+                                      family=parse_hand_name(n).family) for n in family_members(e.name)]
+    return out + variants + sorted(members, key=lambda e: hand_sort_key(e.name))
 
 
 def hand_names(group: str = "all") -> list[str]:
-    """Expand a group (``base``, ``ablations``, ``user``, ``all``) or a comma list into hand
-    names. Groups leave out user hands whose spec cannot be read (with a warning naming the
-    file); a hand named explicitly is checked and its error raised."""
-    if group in ("all", "base", "ablations", "user"):
-        entries = [e for e in registered_hands() if e.error is None]
-        kinds = {"all": ("base", "user", "ablation"), "base": ("base",),
-                 "ablations": ("ablation",), "user": ("user",)}[group]
-        return [e.name for e in entries if e.kind in kinds]
+    """Expand a group (``base``, ``ablations``, ``user``, ``all``; ``variants`` or one family:
+    ``scaled``, ``finger-scaled``, ``distal``, ``locked``, ``two-finger``) or a comma list into
+    hand names. ``all`` is base, user and ablation hands, as it has always been; the families
+    are asked for by name. Groups leave out user hands whose spec cannot be read (with a
+    warning naming the file); a hand named explicitly is checked and its error raised."""
+    kinds = {"all": ("base", "user", "ablation"), "base": ("base",), "ablations": ("ablation",), "user": ("user",)}
+    if group in kinds:
+        return [e.name for e in registered_hands() if e.error is None and e.kind in kinds[group]]
+    if group in GROUPS:  # variants, or one family
+        return [e.name for e in registered_hands(families=True)
+                if e.error is None and e.kind == "variant" and group in ("variants", e.family)]
     names = [n.strip() for n in group.split(",") if n.strip()]
     for n in names:
         get_spec(n)  # raises a clear error for unknown names
@@ -106,9 +129,12 @@ def _load_named_spec(name: str, hand_source: Path | None) -> HandSpec:
     if name in users:
         return load_spec(users[name])
     known = ", ".join([*bases, *users])
+    near = sorted((k for k in [*bases, *users] if name.lower().startswith(k.lower() + "_")), key=len)
+    hint = (f"; '{name[len(near[-1]):]}' is no variant suffix of '{near[-1]}' (variant names are {GRAMMAR}, "
+            "suffixes in that order; docs/hands.md)") if near else ""
     raise HandError(
-        f"unknown hand '{name}'; known hands: {known} (and <hand>_wo_f<k> variants); "
-        "see `ggn-bench hands list`"
+        f"unknown hand '{name}'{hint}; known hands: {known} (and their variants, {GRAMMAR}); "
+        "see `ggn-bench hands list --all`"
     )
 
 
@@ -133,21 +159,32 @@ def _source_root(hand_source: Path) -> Path:
 
 
 def get_spec(name: str, hand_source: Path | None = None) -> HandSpec:
-    """The spec for any hand name, generating finger-removal variants on first use."""
+    """The spec for any hand name, generating variants on first use (each step checked against
+    the hand it was made from, and made again when that changed)."""
     hand_source = hand_source or hand_source_from_env()
-    variant = parse_variant(name)
-    if variant and name not in base_spec_paths() and name not in user_spec_paths():
-        base = _load_named_spec(variant[0], hand_source)
-        fingers = [base.finger(f) for f in variant[1]]
-        canonical = variant_name(base.name, [f.id for f in fingers])
+    parsed = parse_hand_name(name)
+    if parsed.is_variant and name not in base_spec_paths() and name not in user_spec_paths():
+        _check_suffix_order(name, parsed)
+        base = _load_named_spec(parsed.base, hand_source)
         root = _source_root(hand_source) if hand_source else paths.generated_hands_dir()
-        spec_file = root / canonical / SPEC_FILENAME
-        if spec_file.is_file():
-            existing = load_spec(spec_file)
-            if existing.base_hash == base.content_hash() and Path(existing.urdf).is_file():
-                return existing
-        return ablate_hand(base, [f.id for f in fingers], root)
+        return derive_variant(base, parsed, root, name)
     return _load_named_spec(name, hand_source)
+
+
+def _check_suffix_order(name: str, parsed: HandName) -> None:
+    """``allegro_wo_f2_s1.2``: the grammar reads base ``allegro_wo_f2``; say that the suffixes are
+    out of order, and give the one spelling where there is one."""
+    inner = parse_hand_name(parsed.base)
+    known = {*base_spec_paths(), *user_spec_paths()}
+    if parsed.base in known or not inner.is_variant or inner.base not in known:
+        return
+    fields = ("scale", "lengths", "locked", "distal", "removed")
+    clash = [f for f in fields if getattr(inner, f) and getattr(parsed, f)]
+    hint = ""
+    if not clash:
+        merged = HandName(inner.base, **{f: getattr(inner, f) or getattr(parsed, f) for f in fields})
+        hint = f": write '{merged.name}'"
+    raise HandError(f"hand '{name}': variant suffixes out of order (they go {GRAMMAR}){hint}")
 
 
 @lru_cache(maxsize=64)
@@ -168,7 +205,8 @@ def register_user_hand(name: str, urdf: Path, spec_file: Path | None = None, for
     An existing user hand of that name is replaced only with ``force``: runs made with it would
     otherwise silently mean another hand."""
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name) or is_variant(name):
-        raise HandError(f"invalid hand name '{name}': use letters, digits, '-' and '_' (not '<hand>_wo_f<k>')")
+        raise HandError(f"invalid hand name '{name}': use letters, digits, '-' and '_' (and no variant "
+                        f"suffix: {GRAMMAR})")
     if name in base_spec_paths():
         raise HandError(f"'{name}' is a built-in hand; choose another name")
     existing = user_spec_paths().get(name)

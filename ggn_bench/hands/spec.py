@@ -70,7 +70,9 @@ class HandSpec:
     reference: ReferenceSpec | None = None
     base_hand: str | None = None  # set on generated variants
     removed_fingers: tuple[str, ...] = ()
-    base_hash: str | None = None  # content hash of the base hand a variant was made from
+    base_hash: str | None = None  # content hash of the hand a variant was made from (its parent)
+    derived_from: str | None = None  # that parent, where it is itself a variant (composed names)
+    locked_q: dict[str, float] = field(default_factory=dict)  # joints a lock variant made fixed, at these values
     spec_path: Path | None = None
 
     # ---- derived -------------------------------------------------------------------------
@@ -145,6 +147,10 @@ class HandSpec:
             d["base_hand"] = self.base_hand
             d["removed_fingers"] = list(self.removed_fingers)
             d["base_hash"] = self.base_hash
+            if self.derived_from is not None:  # written only when set: older variants keep their bytes
+                d["derived_from"] = self.derived_from
+            if self.locked_q:
+                d["locked_q"] = dict(self.locked_q)
         return d
 
     def dump(self, path: Path) -> None:
@@ -346,6 +352,9 @@ def spec_from_dict(d: dict[str, Any], base_dir: Path, where: str = "<spec>") -> 
         base_hand=_optional_name(d.get("base_hand"), where, "base_hand"),
         removed_fingers=_names(d, "removed_fingers", where),
         base_hash=_optional_name(d.get("base_hash"), where, "base_hash"),
+        derived_from=_optional_name(d.get("derived_from"), where, "derived_from"),
+        locked_q={_name(k, where, f"locked_q.{k}"): _number(v, where, f"locked_q.{k}")
+                  for k, v in _mapping(d, "locked_q", where).items()},
         spec_path=None,
     )
     check_spec_consistency(spec, where)
