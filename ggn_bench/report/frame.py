@@ -11,7 +11,7 @@ from collections.abc import Mapping
 import pandas as pd
 
 from ggn_bench.errors import GGNError
-from ggn_bench.hands.names import hand_sort_key, is_variant
+from ggn_bench.hands.names import hand_sort_key, variant_family
 from ggn_bench.report.labels import PENETRATION_LIMIT_MM, label_sort_key, run_labels
 from ggn_bench.store import METRIC_COLUMNS, RunMeta
 
@@ -94,8 +94,23 @@ def pair_counts(tr: pd.DataFrame, keys: list[str]) -> dict[tuple[str, ...], tupl
             for idx, s, n in zip(agg.index, agg["sum"], agg["size"], strict=True)}
 
 
+# the families the finger-removal tables show (the paper's Table II and its two-finger extension);
+# every other variant family is reported under "Topology and shape variation" (report/variation.py)
+REMOVAL_FAMILIES = frozenset({"ablation", "two-finger", "finger-removal"})
+
+
 def hands_in(tr: pd.DataFrame, ablated: bool) -> list[str]:
-    return sorted((h for h in tr["hand"].unique() if is_variant(h) == ablated), key=hand_sort_key)
+    """The base hands (``ablated`` False) or the finger-removal variants, in the paper's order."""
+    def wanted(h: str) -> bool:
+        family = variant_family(h)
+        return family in REMOVAL_FAMILIES if ablated else family is None
+    return sorted((h for h in tr["hand"].unique() if wanted(h)), key=hand_sort_key)
+
+
+def shape_variants_in(tr: pd.DataFrame) -> list[str]:
+    """The variants of every other family (scaled, finger-scaled, distal, locked, composed)."""
+    return sorted((h for h in tr["hand"].unique() if variant_family(h) not in REMOVAL_FAMILIES | {None}),
+                  key=hand_sort_key)
 
 
 def row_labels(tr: pd.DataFrame) -> list[str]:

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from ggn_bench.errors import GGNError
 from ggn_bench.figures import save_png
-from ggn_bench.hands.names import hand_sort_key, is_variant
+from ggn_bench.hands.names import hand_sort_key, variant_family
 from ggn_bench.metrics.columns import REPORTED
 from ggn_bench.metrics.roc import roc_curve
 from ggn_bench.report.compare import AblationComparison, ablation_comparisons
@@ -223,7 +223,7 @@ def write_plots(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_dir: Path, *
     written = [plot_success(df, metas, out_dir / "success.png"),
                plot_per_object(df, metas, out_dir / "per_object.png")]
     tr = trials_frame(df, metas)
-    base = sorted((h for h in tr["hand"].unique() if not is_variant(h)), key=hand_sort_key)
+    base = sorted((h for h in tr["hand"].unique() if variant_family(h) is None), key=hand_sort_key)
     comparisons = ablation_comparisons(tr, base, n_boot=2000, seed=0)
     if comparisons:
         written.append(plot_ablations(comparisons, out_dir / "ablations.png"))

@@ -44,6 +44,7 @@ from ggn_bench.report.sweeps import (
     sweep_tables,
 )
 from ggn_bench.report.table import MISSING, Table, format_rate, ms_per_grasp, num, pct
+from ggn_bench.report.variation import variation_tables
 from ggn_bench.stats import (
     bootstrap_rate_interval,
     wilson_interval,
@@ -232,6 +233,7 @@ def build_tables(df: pd.DataFrame, metas: Mapping[str, RunMeta], *, n_boot: int 
         tables += sweep_tables(option_sweeps(tr, metas, ablated, n_boot=n_boot, seed=seed,
                                              option_default=option_default),
                                n_boot=n_boot, seed=seed, scope="finger removal")
+    tables += variation_tables(tr, n_boot=n_boot, seed=seed)
     tables += per_object_tables(tr)
     tables.append(penetration_table(tr))
     tables += metric_summary_tables(tr)
