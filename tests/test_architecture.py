@@ -111,9 +111,9 @@ def test_every_area_of_the_map_exists() -> None:
     assert set(import_map()) - areas == set(), "the map names an area that is not in ggn_bench"
 
 
-# baselines are methods like a third party's: the package never imports them, and they use the
-# interfaces (hands, objects, contact, generators, data, store), never the runner or the report
-BASELINES_MAY_NOT_USE = ("bench", "report", "render", "cli")
+# baselines are methods like a third party's: the package never imports them, and of ggn_bench
+# they use the method surface only (ggn_bench.api), as graspgraphnet does (its row in the map)
+BASELINES_MAY_USE = ("api",)
 
 
 def baseline_violations() -> list[str]:
@@ -124,8 +124,8 @@ def baseline_violations() -> list[str]:
     for path in sorted(BASELINES.rglob("*.py")) if BASELINES.is_dir() else ():
         for name in sorted(imports_of(path)):
             parts = name.split(".")
-            if parts[0] == "ggn_bench" and len(parts) > 1 and parts[1] in BASELINES_MAY_NOT_USE:
-                found.append(f"{path.relative_to(PACKAGE.parent)}: a baseline imports {name}")
+            if parts[0] == "ggn_bench" and (len(parts) == 1 or parts[1] not in BASELINES_MAY_USE):
+                found.append(f"{path.relative_to(PACKAGE.parent)}: a baseline imports {name} (use ggn_bench.api)")
     return found
 
 
@@ -195,12 +195,19 @@ def test_the_checker_sees_edges_the_map_does_not_allow(tmp_path: Path, monkeypat
                                           "    from ggn_bench.generators import registry\n")
     (fake / "sim" / "y.py").write_text("from ..data.synth import recipe\nfrom . import z\n")
     (fake / "extra" / "e.py").write_text("")
+    method = tmp_path / "baselines" / "m"
+    method.mkdir(parents=True)
+    (method / "__init__.py").write_text("")
+    (method / "generator.py").write_text("from ggn_bench.api import GraspBatch\n"
+                                         "from ggn_bench.hands.model import HandModel\n")
     doc = tmp_path / "architecture.md"
     doc.write_text("```imports\n__init__:\nstats:\nreport: stats  # the utilities\nsim: hands\n```\n")
     monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
     monkeypatch.setattr(sys.modules[__name__], "BASELINES", tmp_path / "baselines")
     monkeypatch.setattr(sys.modules[__name__], "DOC", doc)
     assert violations() == [
+        "baselines/m/generator.py: a baseline imports ggn_bench.hands.model (use ggn_bench.api)",
+        "baselines/m/generator.py: a baseline imports ggn_bench.hands.model.HandModel (use ggn_bench.api)",
         "ggn_bench/extra/__init__.py: area 'extra' is not in the map",
         "ggn_bench/extra/e.py: area 'extra' is not in the map",
         "ggn_bench/report/x.py: report imports ggn_bench.generators",

@@ -33,8 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.hands.chain import JOINT_TYPES
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import JOINT_TYPES, HandModel
 
 _FIXED, _PRISMATIC = JOINT_TYPES.index("fixed"), JOINT_TYPES.index("prismatic")
 

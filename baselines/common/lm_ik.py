@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import torch
 
 from baselines.common.ik import IKResult, PositionIK
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import HandModel
 
 
 @dataclass(frozen=True)

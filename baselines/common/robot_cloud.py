@@ -21,7 +21,7 @@ import torch
 import trimesh
 
 from baselines.common.pointcloud import fps
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import HandModel
 
 
 def _link_seed(seed: int, link_name: str) -> int:

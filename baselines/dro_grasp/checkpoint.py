@@ -23,12 +23,7 @@ from baselines.dro_grasp.config import DROConfig, full
 from baselines.dro_grasp.data import CLOUD_SEED, POINTS_PER_LINK
 from baselines.dro_grasp.network import DROGraspNet
 from baselines.dro_grasp.upstream import load_upstream_state_dict
-from ggn_bench.training.checkpoint_io import (
-    CheckpointFormat,
-    CheckpointInfo,
-    UpstreamFile,
-    bare_state_dict,
-)
+from ggn_bench.api import CheckpointFormat, CheckpointInfo, UpstreamFile, bare_state_dict
 
 # the shipped checkpoint (CPU budget, trained on the project's data; docs/baselines.md says how)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "dro_grasp_cpu.pt"

@@ -12,8 +12,7 @@ from pathlib import Path
 from typing import Annotated
 
 from baselines.dro_grasp.config import DROTrainConfig
-from ggn_bench.ranges import COUNT, STEPS, number_option
-from ggn_bench.training.options import TrainOptions, train_options
+from ggn_bench.api import COUNT, STEPS, TrainOptions, number_option, train_options
 
 __all__ = ["DEFAULTS", "DROTrainConfig", "train_command"]
 
@@ -37,16 +36,17 @@ def train_command(
     pretrain_steps: Annotated[int, number_option("--pretrain-steps", range=STEPS, help=(
         "Stage-1 contrastive steps on the robot encoder first (0: skipped, the encoder trains in stage 2)."))] = (
         DEFAULTS.pretrain_steps),
-    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help="Held-out batches per validation.")] = (
-        DEFAULTS.val_batches),
+    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help=(
+        "Held-out batches per validation."))] = DEFAULTS.val_batches,
 ) -> None:
     """Train the DRO-Grasp baseline (stage 2: KL + D + SE(3) + depth) on annotated grasps."""
     from baselines.dro_grasp.train import DROTrainer
-    from ggn_bench.training.console import progress_lines, run_and_report
+    from ggn_bench.api import progress_lines, run_and_report
 
     cfg = DROTrainConfig.from_cli(**opts.settings, batch=batch, pretrain_steps=pretrain_steps, val_batches=val_batches)
     trainer = DROTrainer(cfg)
-    run_and_report(trainer, opts.resume, progress_lines(PROGRESS), f"DRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")
+    run_and_report(trainer, opts.resume, progress_lines(PROGRESS),
+                   f"DRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")
 
 
 train_command.shipped_checkpoint = Path(__file__).resolve().parent / "checkpoints" / "dro_grasp_cpu.pt"

@@ -27,8 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from ggn_bench.errors import GGNError
-from ggn_bench.training.config import RESUME_FREE, RunConfig
+from ggn_bench.api import RESUME_FREE, GGNError, RunConfig
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,7 @@ from torch import Tensor
 from baselines.common.pointcloud import fps
 from baselines.common.robot_cloud import RobotCloud
 from baselines.dro_grasp.initial import training_start
-from ggn_bench.data.training_set import PairGrasps
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import HandModel, PairGrasps
 
 OBJECT_NOISE_STD = 0.002  # CMapDataset.py:99
 SURFACE_POINTS = 512  # the fixed depth-loss cloud (generate_pc.py:28-32)

@@ -25,17 +25,16 @@ CPU budget, and one sample at a time was 1.4x faster per grasp on this 2-core CP
 
 Options (``--opt key=value``): ``checkpoint`` (default: the shipped CPU-budget checkpoint,
 ``checkpoints/dro_grasp_cpu.pt``; or a project checkpoint from ``ggn-bench train dro_grasp``, or
-an upstream ``network.state_dict()`` file, loaded at the full size), ``ik_iters`` (64), ``batch`` (25), ``threads`` (torch threads during ``generate``, 1; the
-caller's setting is restored).
+an upstream ``network.state_dict()`` file, loaded at the full size), ``ik_iters`` (64),
+``batch`` (25), ``threads`` (torch threads during ``generate``, 1; the caller's setting is
+restored).
 """
 
 from __future__ import annotations
 
-import hashlib
 import time
 from typing import Any
 
-import numpy as np
 import torch
 
 from baselines.common.ik import IKConfig, PositionIK
@@ -45,29 +44,25 @@ from baselines.common.robot_cloud import RobotCloud
 from baselines.dro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
 from baselines.dro_grasp.data import object_surface
 from baselines.dro_grasp.initial import inference_start
-from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
-from ggn_bench.generators.grasp import GraspBatch
-from ggn_bench.geometry import matrix_to_pose
-from ggn_bench.hands.model import HandModel
-from ggn_bench.training.checkpoint_io import checkpoint_or_shipped
+from ggn_bench.api import (
+    GGNError,
+    GraspBatch,
+    GraspObject,
+    HandModel,
+    LearnedGenerator,
+    checkpoint_or_shipped,
+    hand_key,
+    matrix_to_pose,
+    object_key,
+)
 
 GENERATOR_VERSION = "1"
 NET_CHUNK = 1  # samples per network call
 NO_CHECKPOINT = (
     f"dro_grasp: the shipped checkpoint {DEFAULT_CHECKPOINT} is missing (an incomplete install?); "
-    "train one with `ggn-bench train dro_grasp --data DIR --out runs/dro_grasp` and pass it with --opt checkpoint=runs/dro_grasp/best.pt (or model.pt), "
+    "train one with `ggn-bench train dro_grasp --data DIR --out runs/dro_grasp` and pass it with "
+    "--opt checkpoint=runs/dro_grasp/best.pt (or model.pt), "
     "or pass an upstream DRO-Grasp network state_dict (.pth) with --opt checkpoint=PATH")
-
-
-def _object_key(obj: GraspObject) -> str:
-    """``asset_hash`` when the object has one, else a hash of its points (and normals)."""
-    h = getattr(obj, "asset_hash", None)
-    if h:
-        return str(h)
-    digest = hashlib.sha256(np.ascontiguousarray(obj.points, dtype=np.float32).tobytes())
-    digest.update(np.ascontiguousarray(obj.normals, dtype=np.float32).tobytes())
-    return "pts-" + digest.hexdigest()[:16]
 
 
 class _HandCache:
@@ -85,7 +80,7 @@ class _HandCache:
         self.upper = torch.as_tensor(hand.upper)
 
 
-class DROGraspGenerator(GeneratorBase):
+class DROGraspGenerator(LearnedGenerator):
     name = "dro_grasp"
 
     def __init__(self, checkpoint: str | None = None, ik_iters: int = 64, batch: int = 25,
@@ -97,25 +92,15 @@ class DROGraspGenerator(GeneratorBase):
         self.model, self.info = load_model(checkpoint)
         self.cfg = self.model.cfg
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
-        self._hands: dict[tuple[str, str], _HandCache] = {}
-        self._objects: dict[str, torch.Tensor] = {}
 
     # ---- caches (untimed) -----------------------------------------------------------------------------
     def _hand(self, hand: HandModel) -> _HandCache:
-        key = (hand.name, hand.spec.content_hash())
-        if key not in self._hands:
-            c = self.info.cloud
-            self._hands[key] = _HandCache(hand, self.cfg.n_robot_points, c["points_per_link"], c["seed"])
-        return self._hands[key]
+        c = self.info.cloud
+        return self.cached("hand", hand_key(hand), lambda: _HandCache(hand, self.cfg.n_robot_points,
+                                                                      c["points_per_link"], c["seed"]))
 
     def _object(self, obj: GraspObject) -> torch.Tensor:
-        key = _object_key(obj)
-        if key not in self._objects:
-            if len(self._objects) > 64:
-                self._objects.clear()
-            pts, _ = object_surface(obj, self.cfg.n_object_points)
-            self._objects[key] = pts
-        return self._objects[key]
+        return self.cached("object", object_key(obj), lambda: object_surface(obj, self.cfg.n_object_points)[0])
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         """The hand's robot cloud and IK solver, the object's fixed cloud."""
@@ -123,10 +108,6 @@ class DROGraspGenerator(GeneratorBase):
         self._object(obj)
 
     # ---- generation (timed) -----------------------------------------------------------------------------
-    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        with torch_threads(self.threads), torch.no_grad():
-            return self._generate(hand, obj, n, seed)
-
     def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         hc = self._hand(hand)
         obj_pc = self._object(obj)

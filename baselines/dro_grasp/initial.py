@@ -23,7 +23,7 @@ import math
 
 import torch
 
-from ggn_bench.geometry import axis_angle_to_matrix
+from ggn_bench.api import axis_angle_to_matrix
 
 MAX_TILT = math.pi / 6  # get_initial_q(max_angle=pi/6)
 OPEN_PORTION = (0.65, 0.85)

@@ -47,7 +47,7 @@ from torch.utils.checkpoint import checkpoint
 
 from baselines.common.pointcloud import knn
 from baselines.dro_grasp.config import DROConfig
-from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
+from ggn_bench.api import count_parameters  # noqa: F401  (re-exported)
 
 LRELU_SLOPE = 0.2  # every DGCNN/CVAE activation (encoder.py:45-72, 183-185)
 

@@ -32,9 +32,7 @@ from baselines.dro_grasp.config import DROConfig, DROTrainConfig
 from baselines.dro_grasp.data import DROBatch, DROSampler
 from baselines.dro_grasp.losses import drop_nan_gradients, pretrain_loss, training_losses
 from baselines.dro_grasp.network import build_model
-from ggn_bench.data.training_set import TrainingSet
-from ggn_bench.training.log import read_log
-from ggn_bench.training.loop import Trainer, TrainResult
+from ggn_bench.api import TrainingLoop, TrainingSet, TrainResult, read_log
 
 __all__ = ["DROTrainer", "TrainResult", "read_log"]
 
@@ -45,7 +43,7 @@ def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
 
 
-class DROTrainer(Trainer):
+class DROTrainer(TrainingLoop):
     """Stage-2 (and optional stage-1) DRO-Grasp training on several hands.
 
     ``data`` / ``hands`` may be given directly (tests); ``model_config`` overrides the budget's
@@ -60,7 +58,8 @@ class DROTrainer(Trainer):
         train_pairs, val_pairs = self.take_data(data, hands)
         self.mcfg, self.budget = cfg.model_config(model_config), model_config.name if model_config else cfg.budget
         n_r, n_o = self.mcfg.n_robot_points, self.mcfg.n_object_points
-        self.sampler = DROSampler({h: train_pairs[h] for h in self.train_hands}, self.data.objects, self.hands, n_r, n_o)
+        self.sampler = DROSampler({h: train_pairs[h] for h in self.train_hands}, self.data.objects, self.hands,
+                                  n_r, n_o)
         clouds = {h.name: h.cloud for h in self.sampler.hand_data}
         val = {h: val_pairs[h] for h in self.train_hands if val_pairs.get(h)}
         self.val_sampler = DROSampler(val, self.data.objects, self.hands, n_r, n_o, clouds=clouds) if val else None

@@ -18,14 +18,7 @@ from typing import Any
 from baselines.gendexgrasp.config import GenDexConfig, upstream
 from baselines.gendexgrasp.network import PointNetCVAE
 from baselines.gendexgrasp.upstream import load_upstream_state_dict
-from ggn_bench.errors import GGNError
-from ggn_bench.training.checkpoint_io import (
-    CheckpointFormat,
-    CheckpointInfo,
-    UpstreamFile,
-    bare_state_dict,
-    config_from_doc,
-)
+from ggn_bench.api import CheckpointFormat, CheckpointInfo, GGNError, UpstreamFile, bare_state_dict, config_from_doc
 
 FORMAT = CheckpointFormat("GenDexGrasp", "gendexgrasp-checkpoint", 1, "gendex_config")
 header, read_checkpoint, export_checkpoint = FORMAT.header, FORMAT.read, FORMAT.export

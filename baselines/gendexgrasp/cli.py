@@ -14,8 +14,7 @@ from typing import Annotated
 import typer
 
 from baselines.gendexgrasp.config import GenDexTrainConfig
-from ggn_bench.ranges import COUNT, number_option
-from ggn_bench.training.options import TrainOptions, train_options
+from ggn_bench.api import COUNT, TrainOptions, number_option, train_options
 
 __all__ = ["DEFAULTS", "GenDexTrainConfig", "train_command"]
 
@@ -34,8 +33,10 @@ PROGRESS = {"message": "{message}",
     "val_objects": "Hold out this many objects: held-out recon after every epoch, best epoch in best.pt."})
 def train_command(
     opts: TrainOptions,
-    epochs: Annotated[int | None, number_option("--epochs", range=COUNT, help="Epochs (default: the budget's).")] = None,
-    batch: Annotated[int | None, number_option("--batch", range=COUNT, help="Batch size (default: upstream's 128).")] = None,
+    epochs: Annotated[int | None, number_option("--epochs", range=COUNT, help=(
+        "Epochs (default: the budget's)."))] = None,
+    batch: Annotated[int | None, number_option("--batch", range=COUNT, help=(
+        "Batch size (default: upstream's 128)."))] = None,
     cache_dir: Annotated[Path | None, typer.Option("--cache-dir", help=(
         "Contact-map cache (default OUT/cmap_cache); shareable between runs."))] = None,
     max_grasps_per_pair: Annotated[int | None, number_option("--max-grasps-per-pair", range=COUNT, help=(
@@ -43,7 +44,7 @@ def train_command(
 ) -> None:
     """Train the GenDexGrasp CMap-CVAE on contact maps of annotated grasps."""
     from baselines.gendexgrasp.train import GenDexTrainer
-    from ggn_bench.training.console import progress_lines, run_and_report
+    from ggn_bench.api import progress_lines, run_and_report
 
     cfg = GenDexTrainConfig.from_cli(**opts.settings, epochs=epochs, batch=batch, cache_dir=cache_dir,
                                      max_grasps_per_pair=max_grasps_per_pair)

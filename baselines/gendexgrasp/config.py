@@ -26,8 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ggn_bench.errors import GGNError
-from ggn_bench.training.config import RESUME_FREE, RunConfig
+from ggn_bench.api import RESUME_FREE, GGNError, RunConfig
 
 # Choices the project had to make where upstream is silent or cannot apply; always recorded.
 BASE_DEVIATIONS: tuple[str, ...] = (
@@ -105,7 +104,8 @@ class GenDexConfig:
             raise ValueError("global_dims must start at the pointwise feature width")
         if self.decoder_dims[0] != self.pointwise_dims[-1] + self.global_dims[-1] + self.latent_dim:
             raise ValueError("decoder_dims[0] must be pointwise + global + latent widths")
-        if min(self.batch_size, self.epochs, self.particles, self.n_object_points, self.train_points) < 1 or self.iterations < 0:
+        if (min(self.batch_size, self.epochs, self.particles, self.n_object_points, self.train_points) < 1
+                or self.iterations < 0):
             raise ValueError("batch_size, epochs, particles and the point counts must be >= 1, iterations >= 0")
 
     def to_dict(self) -> dict[str, Any]:

@@ -35,7 +35,7 @@ import trimesh
 from scipy.spatial import cKDTree
 from torch import Tensor
 
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import HandModel
 
 CHUNK_ELEMENTS = 1 << 18  # pairs per block: 1 MB per float32 temporary (cache-sized)
 ALLEGRO_FAMILY = ("allegro",)  # hands whose centre is the palm (root link) points (CMapAdam.py:74-75)

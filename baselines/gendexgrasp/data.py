@@ -30,10 +30,7 @@ from torch import Tensor
 
 from baselines.gendexgrasp.config import GenDexConfig
 from baselines.gendexgrasp.contact_map import HandPoints, contact_values, sample_object
-from ggn_bench.data.training_set import PairGrasps
-from ggn_bench.errors import GGNError
-from ggn_bench.fileio import atomic_write
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import GGNError, HandModel, PairGrasps, atomic_write
 
 CMAP_VERSION = "1"
 HAND_SEED = 0

@@ -19,8 +19,8 @@ itself is not, unless ``clamp_joints=true``, a flagged option).
 The search is ``search=fast`` by default (:func:`~.config.fast_search`: upstream's 32 particles
 and 100 iterations, the contact energy on 512 of the 2048 map points with its aligned argmin
 searched every 8th iteration, the SDF penetration energy; docs/baselines.md, "Search on a CPU",
-has the measured cost and success of each) or ``search=exact`` (upstream's).  Every field away from upstream is listed in the batch's
-``info["deviations"]``.
+has the measured cost and success of each) or ``search=exact`` (upstream's).  Every field away
+from upstream is listed in the batch's ``info["deviations"]``.
 
 Options (``--opt key=value``): ``checkpoint`` (a project checkpoint from
 ``ggn-bench train gendexgrasp``, or upstream's ``pointnet_cvae_model.pth``; default the shipped
@@ -42,12 +42,15 @@ from baselines.gendexgrasp.checkpoint import load_model
 from baselines.gendexgrasp.config import PENETRATION_MODES, SEARCHES, SearchConfig
 from baselines.gendexgrasp.contact_map import sample_object
 from baselines.gendexgrasp.search import search_batch, search_hand_points
-from ggn_bench.contact.sdf import SDFQuery, compute_sdf, load_sdf
-from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
-from ggn_bench.generators.grasp import GraspBatch
-from ggn_bench.geometry import matrix_to_pose
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import (
+    GGNError,
+    GraspBatch,
+    GraspObject,
+    HandModel,
+    LearnedGenerator,
+    SDFQuery,
+    matrix_to_pose,
+)
 
 GENERATOR_VERSION = "2"  # 2: the search options (search=fast by default), batched search
 SHIPPED = Path(__file__).parent / "weights" / "cvae.pt"
@@ -89,8 +92,9 @@ def _int_option(name: str, value: object, minimum: int) -> int:
     return v
 
 
-class GenDexGraspGenerator(GeneratorBase):
+class GenDexGraspGenerator(LearnedGenerator):
     name = "gendexgrasp"
+    autograd = True  # the search descends its energy by gradient
 
     def __init__(self, checkpoint: str | None = None, search: str = "fast", particles: int | None = None,
                  iterations: int | None = None, object_points: int | None = None, penetration: str | None = None,
@@ -120,29 +124,17 @@ class GenDexGraspGenerator(GeneratorBase):
                            f"{self.cfg.n_object_points} points the CVAE map is computed on")
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
         self.deviations = list(self.search.deviations()) + (
-            ["joints clamped into the limits after every Adam step (upstream: not clamped)"] if self.clamp_joints else [])
-        self._sdfs: dict[str, SDFQuery] = {}
+            ["joints clamped into the limits after every Adam step (upstream: not clamped)"]
+            if self.clamp_joints else [])
 
     def _sdf(self, obj: GraspObject) -> SDFQuery | None:
         """The object's signed distance grid (cached on disk for assets with a hash), when the
         search's penetration energy needs it."""
-        if self.search.penetration != "sdf":
-            return None
-        key = getattr(obj, "asset_hash", None) or f"{getattr(obj, 'name', '?')}:{id(obj)}"
-        if key not in self._sdfs:
-            if len(self._sdfs) > 64:
-                self._sdfs.clear()
-            grid = load_sdf(obj) if getattr(obj, "asset_hash", None) else compute_sdf(list(obj.convex_parts))
-            self._sdfs[key] = SDFQuery(grid)
-        return self._sdfs[key]
+        return self.object_sdf(obj) if self.search.penetration == "sdf" else None
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         """The object's SDF (``penetration=sdf``), loaded or computed once, untimed."""
         self._sdf(obj)
-
-    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        with torch_threads(self.threads):
-            return self._generate(hand, obj, n, seed)
 
     def _contact_map(self, obj: GraspObject, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Fresh object samples, normals and the lifted sampled map (steps 1-2)."""

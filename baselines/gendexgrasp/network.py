@@ -18,7 +18,7 @@ import torch
 from torch import Tensor, nn
 
 from baselines.gendexgrasp.config import GenDexConfig
-from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
+from ggn_bench.api import count_parameters  # noqa: F401  (re-exported)
 
 
 def _stack(dims: tuple[int, ...]) -> tuple[nn.ModuleList, nn.ModuleList]:

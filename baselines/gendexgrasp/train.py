@@ -29,9 +29,7 @@ from baselines.gendexgrasp.config import GenDexConfig, GenDexTrainConfig
 from baselines.gendexgrasp.data import CMapBatches, MapSet, build_maps
 from baselines.gendexgrasp.losses import cvae_loss, kld_weight
 from baselines.gendexgrasp.network import build_model
-from ggn_bench.data.training_set import PairGrasps, TrainingSet
-from ggn_bench.training.log import read_log, validation_summary
-from ggn_bench.training.loop import Trainer, TrainResult
+from ggn_bench.api import PairGrasps, TrainingLoop, TrainingSet, TrainResult, read_log, validation_summary
 
 __all__ = ["GenDexTrainer", "TrainResult", "read_log"]
 
@@ -48,7 +46,7 @@ def _truncate(data: TrainingSet, k: int | None) -> TrainingSet:
     return TrainingSet(pairs, data.objects, f"{data.hash}-first{k}", n)
 
 
-class GenDexTrainer(Trainer):
+class GenDexTrainer(TrainingLoop):
     """Trains the CVAE; ``data`` / ``hands`` may be given directly and ``model_config`` overrides
     the budget's config (tests use small ones; the run records ``model_config.name``)."""
 
@@ -172,5 +170,6 @@ def summarize_rows(rows: list[dict]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if train:
         out |= {"records": len(train), "last_step": train[-1]["step"], "first_recon": train[0]["recon"],
-                "last_recon": train[-1]["recon"], "median_s_per_step": float(np.median([r["s_per_step"] for r in train]))}
+                "last_recon": train[-1]["recon"],
+                "median_s_per_step": float(np.median([r["s_per_step"] for r in train]))}
     return out | validation_summary(rows, "val_recon", at="epoch")

@@ -13,7 +13,7 @@ import torch
 from torch import Tensor
 
 from baselines.gendexgrasp.network import PointNetCVAE
-from ggn_bench.training.checkpoint_io import weight_problems
+from ggn_bench.api import weight_problems
 
 
 def upstream_keys(model: PointNetCVAE) -> list[str]:

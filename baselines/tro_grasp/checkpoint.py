@@ -20,7 +20,7 @@ from baselines.tro_grasp.config import TROConfig, full
 from baselines.tro_grasp.data import CLOUD_SEED, POINTS_PER_LINK
 from baselines.tro_grasp.network import TROGraspNet
 from baselines.tro_grasp.upstream import load_upstream_state_dict, upstream_model_state
-from ggn_bench.training.checkpoint_io import CheckpointFormat, CheckpointInfo, UpstreamFile
+from ggn_bench.api import CheckpointFormat, CheckpointInfo, UpstreamFile
 
 # the shipped checkpoint (CPU budget, trained on the project's data; docs/baselines.md says how)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "tro_grasp_cpu.pt"

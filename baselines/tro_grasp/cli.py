@@ -14,8 +14,7 @@ from typing import Annotated
 import typer
 
 from baselines.tro_grasp.config import TROTrainConfig
-from ggn_bench.ranges import COUNT, STEPS, number_option
-from ggn_bench.training.options import TrainOptions, train_options
+from ggn_bench.api import COUNT, STEPS, TrainOptions, number_option, train_options
 
 __all__ = ["DEFAULTS", "TROTrainConfig", "train_command"]
 
@@ -35,20 +34,22 @@ def train_command(
     opts: TrainOptions,
     vqvae_steps: Annotated[int, number_option("--vqvae-steps", range=STEPS, help=(
         "VQ-VAE pretraining steps, run first (upstream's vqvae.ckpt is not published)."))] = DEFAULTS.vqvae_steps,
-    batch: Annotated[int | None, number_option("--batch", range=COUNT, help="Samples per step (default: the budget's).")] = None,
-    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help="Held-out batches per validation.")] = (
-        DEFAULTS.val_batches),
+    batch: Annotated[int | None, number_option("--batch", range=COUNT, help=(
+        "Samples per step (default: the budget's)."))] = None,
+    val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help=(
+        "Held-out batches per validation."))] = DEFAULTS.val_batches,
     device: Annotated[str, typer.Option("--device", help=(
         "cpu, cuda[:N] or auto (training only; the draws stay on the CPU generator)."))] = DEFAULTS.device,
 ) -> None:
     """Train the TRO-Grasp baseline (VQ-VAE, then graph diffusion on link poses) on annotated grasps."""
     from baselines.tro_grasp.train import TROTrainer
-    from ggn_bench.training.console import progress_lines, run_and_report
+    from ggn_bench.api import progress_lines, run_and_report
 
     cfg = TROTrainConfig.from_cli(**opts.settings, vqvae_steps=vqvae_steps, batch=batch, val_batches=val_batches,
                                   device=device)
     trainer = TROTrainer(cfg)
-    run_and_report(trainer, opts.resume, progress_lines(PROGRESS), f"TRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")
+    run_and_report(trainer, opts.resume, progress_lines(PROGRESS),
+                   f"TRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")
 
 
 train_command.shipped_checkpoint = Path(__file__).resolve().parent / "checkpoints" / "tro_grasp_cpu.pt"

@@ -32,9 +32,7 @@ from baselines.common.robot_cloud import RobotCloud
 from baselines.tro_grasp.config import TROConfig
 from baselines.tro_grasp.diffusion import GraphBatch
 from baselines.tro_grasp.se3 import matrix_to_vec
-from ggn_bench.data.training_set import PairGrasps
-from ggn_bench.errors import GGNError
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import GGNError, HandModel, PairGrasps
 
 OBJECT_NOISE_STD = 0.002  # CMapDataset.py:99
 CLOUD_SEED = 0  # RobotCloud sampling seed (a checkpoint records it)

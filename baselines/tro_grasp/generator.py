@@ -28,7 +28,6 @@ upstream's ``split_batch_size``), ``ik_iters`` (64), ``threads`` (1, restored af
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from typing import Any
@@ -42,12 +41,17 @@ from baselines.tro_grasp.checkpoint import DEFAULT_CHECKPOINT, load_model
 from baselines.tro_grasp.data import HandGraph, hand_graph, pad_nodes
 from baselines.tro_grasp.diffusion import GraphBatch, sample
 from baselines.tro_grasp.se3 import matrix_to_vec
-from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
-from ggn_bench.generators.grasp import GraspBatch
-from ggn_bench.geometry import matrix_to_pose
-from ggn_bench.hands.model import HandModel
-from ggn_bench.training.checkpoint_io import checkpoint_or_shipped
+from ggn_bench.api import (
+    GGNError,
+    GraspBatch,
+    GraspObject,
+    HandModel,
+    LearnedGenerator,
+    checkpoint_or_shipped,
+    hand_key,
+    matrix_to_pose,
+    object_key,
+)
 
 GENERATOR_VERSION = "1"
 MODES = ("unconditioned", "palm_conditioned")
@@ -75,14 +79,6 @@ def initial_state(lower: torch.Tensor, upper: torch.Tensor, n: int, gen: torch.G
     return lower * p + upper * (1 - p), root
 
 
-def _object_key(obj: GraspObject) -> str:
-    h = getattr(obj, "asset_hash", None)
-    if h:
-        return str(h)
-    digest = hashlib.sha256(np.ascontiguousarray(obj.points, dtype=np.float32).tobytes())
-    return "pts-" + digest.hexdigest()[:16]
-
-
 class _HandCache:
     def __init__(self, hand: HandModel, graph: HandGraph) -> None:
         self.graph = graph
@@ -92,7 +88,7 @@ class _HandCache:
         self.palm = graph.palm_index()
 
 
-class TROGraspGenerator(GeneratorBase):
+class TROGraspGenerator(LearnedGenerator):
     name = "tro_grasp"
 
     def __init__(self, checkpoint: str | None = None, mode: str = "unconditioned", batch: int = 100,
@@ -106,34 +102,23 @@ class TROGraspGenerator(GeneratorBase):
         self.model, self.info = load_model(checkpoint)
         self.cfg = self.model.cfg
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
-        self._hands: dict[tuple[str, str], _HandCache] = {}
-        self._objects: dict[str, torch.Tensor] = {}
 
     def _hand(self, hand: HandModel) -> _HandCache:
-        key = (hand.name, hand.spec.content_hash())
-        if key not in self._hands:
+        def make() -> _HandCache:
             c = self.info.cloud
-            graph = hand_graph(hand, self.cfg, seed=c["seed"], points_per_link=c["points_per_link"])
-            self._hands[key] = _HandCache(hand, graph)
-        return self._hands[key]
+            return _HandCache(hand, hand_graph(hand, self.cfg, seed=c["seed"], points_per_link=c["points_per_link"]))
+        return self.cached("hand", hand_key(hand), make)
 
     def _object(self, obj: GraspObject) -> torch.Tensor:
-        key = _object_key(obj)
-        if key not in self._objects:
-            if len(self._objects) > 64:
-                self._objects.clear()
+        def make() -> torch.Tensor:
             pts = torch.as_tensor(np.asarray(obj.points), dtype=torch.float64)
-            self._objects[key] = pts[fps(pts, min(self.cfg.n_object_points, len(pts)), start=0)].float()
-        return self._objects[key]
+            return pts[fps(pts, min(self.cfg.n_object_points, len(pts)), start=0)].float()
+        return self.cached("object", object_key(obj), make)
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         """The hand's link features and IK solver, the object's fixed cloud."""
         self._hand(hand)
         self._object(obj)
-
-    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        with torch_threads(self.threads), torch.no_grad():
-            return self._generate(hand, obj, n, seed)
 
     def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         hc, pc = self._hand(hand), self._object(obj)

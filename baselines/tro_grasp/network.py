@@ -32,7 +32,7 @@ from torch import Tensor, nn
 
 from baselines.tro_grasp.config import TROConfig
 from baselines.tro_grasp.vqvae import VQVAE
-from ggn_bench.training.device import count_parameters  # noqa: F401  (re-exported)
+from ggn_bench.api import count_parameters  # noqa: F401  (re-exported)
 
 
 class NaiveMLP(nn.Module):

@@ -31,10 +31,15 @@ from baselines.tro_grasp.config import TROConfig, TROTrainConfig
 from baselines.tro_grasp.data import TROSampler
 from baselines.tro_grasp.diffusion import GraphBatch, training_loss
 from baselines.tro_grasp.network import build_model
-from ggn_bench.data.training_set import TrainingSet
-from ggn_bench.training.device import pick_device
-from ggn_bench.training.log import loss_summary, read_log, validation_summary
-from ggn_bench.training.loop import Trainer, TrainResult
+from ggn_bench.api import (
+    TrainingLoop,
+    TrainingSet,
+    TrainResult,
+    loss_summary,
+    pick_device,
+    read_log,
+    validation_summary,
+)
 
 __all__ = ["TROTrainer", "TrainResult", "pick_device", "read_log"]
 
@@ -53,7 +58,7 @@ def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
 
 
-class TROTrainer(Trainer):
+class TROTrainer(TrainingLoop):
     """VQ-VAE then diffusion training on several hands.  ``data`` / ``hands`` may be given directly
     (tests); ``model_config`` overrides the budget's network (tests use tiny ones)."""
 

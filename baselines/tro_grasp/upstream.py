@@ -18,7 +18,7 @@ from collections.abc import Mapping
 import torch
 
 from baselines.tro_grasp.network import TROGraspNet
-from ggn_bench.training.checkpoint_io import weight_problems
+from ggn_bench.api import weight_problems
 
 
 def load_upstream_state_dict(model: TROGraspNet, state: Mapping[str, torch.Tensor]) -> None:

@@ -22,9 +22,10 @@ from ggn_bench.ranges import FINITE
 
 ENTRY_POINT_GROUP = "ggn_bench.generators"
 
-# name -> "module:attribute", imported on first use so that listing methods stays cheap
+# name -> "module:attribute", imported on first use so that listing methods stays cheap. The
+# learned methods (graspgraphnet and the baselines) are entry points, registered in pyproject.toml
+# exactly as a third party's method is; these are the analytic ones that every install has.
 BUILTINS: dict[str, str] = {
-    "graspgraphnet": "ggn_bench.graspgraphnet.generator:GraspGraphNetGenerator",
     "heuristic": "ggn_bench.generators.heuristic:HeuristicGenerator",
     "random": "ggn_bench.generators.random_grasps:RandomGenerator",
     "replay": "ggn_bench.generators.replay:ReplayGenerator",

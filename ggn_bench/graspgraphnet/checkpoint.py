@@ -13,11 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ggn_bench.errors import GGNError
-from ggn_bench.fileio import file_sha256
+from ggn_bench.api import CheckpointFormat, GGNError, file_sha256
 from ggn_bench.graspgraphnet.config import ModelConfig
 from ggn_bench.graspgraphnet.model import GraspGraphNet
-from ggn_bench.training.checkpoint_io import CheckpointFormat
 
 # loading reads the hands (check_hand), the data hash and the step of every checkpoint
 FORMAT = CheckpointFormat("GraspGraphNet", "graspgraphnet-checkpoint", 1, "model_config", what="checkpoint",

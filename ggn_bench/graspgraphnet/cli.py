@@ -12,9 +12,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from ggn_bench.api import COUNT, FRACTION, POSITIVE, Range, TrainOptions, number_option, train_options
 from ggn_bench.graspgraphnet.config import TrainConfig
-from ggn_bench.ranges import COUNT, FRACTION, POSITIVE, Range, number_option
-from ggn_bench.training.options import TrainOptions, train_options
 
 # the option defaults below are read from here, so the CLI and the dataclass cannot disagree
 DEFAULTS = TrainConfig()
@@ -29,8 +28,8 @@ PROGRESS = {"val_loss": "step {step:6d}  held-out loss {val_loss:.4f}",
 
 def train(cfg: TrainConfig, resume: bool, ship: Path | None = None) -> None:
     """Run (or resume) training and print progress; optionally ship the result."""
+    from ggn_bench.api import progress_lines, run_and_report
     from ggn_bench.graspgraphnet.train import Trainer, ship_checkpoint
-    from ggn_bench.training.console import progress_lines, run_and_report
 
     trainer = Trainer(cfg)
     res = run_and_report(trainer, resume, progress_lines(PROGRESS), f"GraspGraphNet (device {trainer.device})")
@@ -45,12 +44,14 @@ def train_command(
     grasps_per_object: Annotated[int, number_option("--grasps-per-object", range=COUNT)] = DEFAULTS.grasps_per_object,
     lr: Annotated[float, number_option("--lr", range=POSITIVE, help="Peak learning rate.")] = DEFAULTS.lr,
     bf16: Annotated[bool, typer.Option("--bf16", help="bf16 autocast (FK and geometry stay fp32).")] = DEFAULTS.bf16,
-    device: Annotated[str, typer.Option("--device", help="auto (CUDA when available), cpu, cuda, ...")] = DEFAULTS.device,
+    device: Annotated[str, typer.Option("--device", help=(
+        "auto (CUDA when available), cpu, cuda, ..."))] = DEFAULTS.device,
     no_cross_attention: Annotated[bool, typer.Option("--no-cross-attention", help="Ablation.")] = False,
     no_world_edges: Annotated[bool, typer.Option("--no-world-edges", help="Ablation.")] = False,
     direct_regression: Annotated[bool, typer.Option("--direct-regression", help="Ablation: one-pass x1 - x0.")] = False,
     cone_deg: Annotated[float, number_option("--cone-deg", range=Range(0, 180, unit="degrees"), help=(
-        "x0 approach within this angle of a target's (180: uniform on the sphere, as at inference)."))] = DEFAULTS.cone_deg,
+        "x0 approach within this angle of a target's (180: uniform on the sphere, as at inference)."
+    ))] = DEFAULTS.cone_deg,
     rollout_fraction: Annotated[float, number_option("--rollout-fraction", range=FRACTION, help=(
         "Not in the paper: this share of samples starts from the model's own Euler states "
         "(see --rollout-steps) and learns to reach x1 from there."))] = DEFAULTS.rollout_fraction,
@@ -60,9 +61,13 @@ def train_command(
         "Not in the paper: start joints drawn within this share of each joint's half-range around "
         "the open hand (in training and at inference)."))] = DEFAULTS.start_joint_spread,
     joint_cost: Annotated[float, number_option("--joint-cost", range=Range(0), help=(
-        "Not in the paper: the x0 -> x1 pairing's weight on the RMS normalised joint difference."))] = DEFAULTS.joint_cost,
+        "Not in the paper: the x0 -> x1 pairing's weight on the RMS normalised joint difference."
+    ))] = DEFAULTS.joint_cost,
     t0_fraction: Annotated[float, number_option("--t0-fraction", range=FRACTION, help=(
         "Not in the paper: this share of each batch is trained at flow time 0."))] = DEFAULTS.t0_fraction,
+    rollout_repair: Annotated[bool, typer.Option("--rollout-repair", help=(
+        "Not in the paper: pair each rollout state (--rollout-fraction) again with its nearest annotated "
+        "grasp."))] = DEFAULTS.rollout_repair,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
@@ -71,7 +76,7 @@ def train_command(
         direct_regression=direct_regression, objects_per_batch=objects_per_batch,
         grasps_per_object=grasps_per_object, lr=lr, bf16=bf16, device=device, cone_deg=cone_deg,
         rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, start_joint_spread=start_joint_spread,
-        joint_cost=joint_cost, t0_fraction=t0_fraction)
+        joint_cost=joint_cost, t0_fraction=t0_fraction, rollout_repair=rollout_repair)
     train(cfg, opts.resume, ship)
 
 

@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from ggn_bench.training.config import RESUME_FREE, RunConfig
+from ggn_bench.api import RESUME_FREE, RunConfig
 
 # Translations enter the network in decimetres so that palm, rotation and joint components of
 # the state and of the velocity are all O(1) (object and hand extents are ~0.1 m).
@@ -89,6 +89,9 @@ class TrainConfig(RunConfig):
     start_joint_spread: float = 0.0
     joint_cost: float = 0.0
     t0_fraction: float = 0.0
+    # Not in the paper: rollout states (``rollout_fraction``) are paired again with their nearest
+    # annotated grasp rather than keeping x0's
+    rollout_repair: bool = False
     model: ModelConfig = field(default_factory=ModelConfig)
 
     resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model"}  # the model is compared on its own

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ggn_bench.geometry import matrix_to_rot6d
+from ggn_bench.api import matrix_to_rot6d
 from ggn_bench.graspgraphnet.config import ModelConfig
 from ggn_bench.graspgraphnet.handgraph import EDGE_ATTR_DIM, HandGraph
 from ggn_bench.graspgraphnet.hierarchy import ObjectBatch
@@ -25,7 +25,8 @@ class EdgeConv(nn.Module):
 
     def __init__(self, width: int) -> None:
         super().__init__()
-        self.src, self.dst, self.rel = nn.Linear(width, width), nn.Linear(width, width, bias=False), nn.Linear(3, width, bias=False)
+        self.src, self.dst = nn.Linear(width, width), nn.Linear(width, width, bias=False)
+        self.rel = nn.Linear(3, width, bias=False)
         self.out = nn.Linear(width, width)
         self.norm = nn.LayerNorm(width)
 
@@ -45,7 +46,8 @@ class SetAbstraction(nn.Module):
         self.post = mlp([c_out, c_out, c_out])
         self.norm = nn.LayerNorm(c_out)
 
-    def forward(self, h_prev: torch.Tensor, pos_prev: torch.Tensor, pos: torch.Tensor, group: torch.Tensor) -> torch.Tensor:
+    def forward(self, h_prev: torch.Tensor, pos_prev: torch.Tensor, pos: torch.Tensor,
+                group: torch.Tensor) -> torch.Tensor:
         m = gather_rows(self.feat(h_prev) + self.rel(pos_prev), group) - self.rel(pos).unsqueeze(2)
         return self.norm(self.post(max_pool(torch.nn.functional.silu(m), 2)))
 
@@ -126,7 +128,8 @@ class KinematicLayer(nn.Module):
         ds, dd, us, ud = self.node(h).chunk(4, dim=-1)
         e_down, e_up = self.edge(edge_emb).chunk(2, dim=-1)
         par, chi = hg.edge_parent, hg.edge_child
-        m_down = torch.nn.functional.silu(ds.index_select(1, par) + dd.index_select(1, chi) + e_down)  # (B, E, H), to the child
+        # (B, E, H), to the child
+        m_down = torch.nn.functional.silu(ds.index_select(1, par) + dd.index_select(1, chi) + e_down)
         m_up = torch.nn.functional.silu(us.index_select(1, chi) + ud.index_select(1, par) + e_up)  # to the parent
         agg_down = torch.matmul(hg.to_child.to(h.dtype), m_down)  # (B, N, H): each child's one message
         agg_up = torch.matmul(hg.to_parent.to(h.dtype), m_up)  # mean over a node's children

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
 from ggn_bench.graspgraphnet.encoders import HandContext
 from ggn_bench.graspgraphnet.handgraph import HandGraph
-from ggn_bench.graspgraphnet.model import PALM_DIM, GraspGraphNet, ObjectContext, state_from_grasp
+from ggn_bench.graspgraphnet.model import (
+    PALM_DIM,
+    GraspGraphNet,
+    ObjectContext,
+    grasp_from_state,
+    state_from_grasp,
+)
 
 
 # ---- start states ------------------------------------------------------------------------------------
@@ -87,11 +93,40 @@ def nearest_targets(T0: torch.Tensor, T1: torch.Tensor, scale: float, rotation_c
 
 
 # ---- training pairs and loss ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Pairing:
+    """How a state is paired with its nearest annotated grasp (see :func:`nearest_targets`)."""
+
+    scale: float  # translation scale of the state (metres -> state units)
+    rotation_cost: float
+    joint_cost: float = 0.0
+
+
 @dataclass
 class FlowPairs:
     x0: torch.Tensor  # (B, 9 + J)
     x1: torch.Tensor  # (B, 9 + J)
     sample_obj: torch.Tensor  # (B,) object index within the batch
+    # every object's annotated grasps (palm frames (m, 4, 4), q (m, J)) and the pairing rule, so
+    # that a state met along the way can be paired again (``rollout_repair``)
+    targets: list[tuple[torch.Tensor, torch.Tensor]] = field(default_factory=list)
+    pairing: Pairing | None = None
+
+
+def nearest_states(hg: HandGraph, x: torch.Tensor, sample_obj: torch.Tensor, pairs: FlowPairs) -> torch.Tensor:
+    """For each state x (n, 9 + J) of object ``sample_obj``, the state of the annotated grasp of
+    that object nearest to it, under the batch's pairing rule."""
+    rule = pairs.pairing
+    T, q = grasp_from_state(hg, x.double().cpu(), rule.scale, clip=True)
+    out = torch.empty_like(x)
+    obj = sample_obj.cpu()
+    for o in obj.unique().tolist():
+        rows = (obj == o).nonzero()[:, 0]
+        T1, q1 = pairs.targets[o]
+        j = nearest_targets(T[rows], T1, rule.scale, rule.rotation_cost, hg.normalize_q(q[rows]),
+                            hg.normalize_q(q1.to(torch.float64)), rule.joint_cost)
+        out[rows.to(x.device)] = state_from_grasp(hg, T1[j], q1[j].to(torch.float64), rule.scale).to(x)
+    return out
 
 
 def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[tuple[torch.Tensor, torch.Tensor]],
@@ -116,13 +151,14 @@ def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[t
         x0s.append(state_from_grasp(hg, T0, q0, scale))
         x1s.append(state_from_grasp(hg, T1[j], q1[j], scale))
         ids.append(torch.full((per_object,), o, dtype=torch.long))
-    return FlowPairs(torch.cat(x0s).float(), torch.cat(x1s).float(), torch.cat(ids))
+    return FlowPairs(torch.cat(x0s).float(), torch.cat(x1s).float(), torch.cat(ids), list(grasps),
+                     Pairing(scale, rotation_cost, joint_cost))
 
 
 def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
                     pairs: FlowPairs, gen: torch.Generator, fixed_t: float | None = None,
                     rollout_fraction: float = 0.0, rollout_steps: int = 3, t0_fraction: float = 0.0,
-                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                    rollout_repair: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(t, x_t, target velocity) of a batch: x_t = (1 - t) x0 + t x1 with target x1 - x0,
     t ~ U(0, 1) (0 for direct regression, ``fixed_t`` when given).
 
@@ -134,7 +170,9 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
     the model's own ``rollout_steps``-step Euler path reaches after k = 1 .. steps - 1 steps,
     at t = k / steps, with target (x1 - x_k) / (1 - t): the velocity that reaches x1 from where
     the sampler actually is. With 0 no extra random numbers are drawn, so the published recipe
-    trains exactly as before."""
+    trains exactly as before. ``rollout_repair`` pairs x_k again with the annotated grasp nearest
+    to it (not the one x0 was paired with): the later steps learn to land on the grasp nearest
+    to wherever the first step left the sampler, which a blurred first step cannot spoil."""
     x0, x1 = pairs.x0, pairs.x1
     B = x0.shape[0]
     if fixed_t is not None:
@@ -156,20 +194,22 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
             xk = rollout_states(model, hg, hctx, obj, sample_obj, x0[idx], k[idx], rollout_steps)
             t[idx] = k[idx].to(t.dtype) / rollout_steps
             xt[idx] = xk.to(xt.dtype)
-            target[idx] = (x1[idx] - xt[idx]) / (1 - t[idx, None])
+            goal = nearest_states(hg, xk, sample_obj, pairs) if rollout_repair else x1[idx]
+            target[idx] = (goal.to(xt.dtype) - xt[idx]) / (1 - t[idx, None])
     return t, xt, target
 
 
 def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
                        pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
                        fixed_t: float | None = None, rollout_fraction: float = 0.0,
-                       rollout_steps: int = 3, t0_fraction: float = 0.0) -> dict[str, torch.Tensor]:
+                       rollout_steps: int = 3, t0_fraction: float = 0.0,
+                       rollout_repair: bool = False) -> dict[str, torch.Tensor]:
     """MSE(v_palm) + lambda_q MSE(v_q) at the states of :func:`training_states`.
 
     ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
     is worse); the direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
     t, xt, target = training_states(model, hg, hctx, obj, pairs, gen, fixed_t, rollout_fraction, rollout_steps,
-                                    t0_fraction)
+                                    t0_fraction, rollout_repair)
     v = model(hg, hctx, obj, pairs.sample_obj.to(xt.device), xt, t).float()
     loss_palm = ((v[:, :PALM_DIM] - target[:, :PALM_DIM]) ** 2).mean()
     loss_q = ((v[:, PALM_DIM:] - target[:, PALM_DIM:]) ** 2).mean()

@@ -40,7 +40,8 @@ class CrossAttention(nn.Module):
         return self.norm2(h + self.ffn(h))
 
 
-def nearest_fine_points(node_pos: torch.Tensor, fine_pos: torch.Tensor, sample_obj: torch.Tensor, k: int) -> torch.Tensor:
+def nearest_fine_points(node_pos: torch.Tensor, fine_pos: torch.Tensor, sample_obj: torch.Tensor,
+                        k: int) -> torch.Tensor:
     """(B, N, k) indices of each node's k nearest fine object points (the world edges)."""
     d2 = torch.cdist(node_pos, fine_pos.index_select(0, sample_obj))  # (B, N, 64)
     return d2.topk(k, dim=-1, largest=False).indices

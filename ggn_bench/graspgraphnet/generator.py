@@ -9,13 +9,13 @@ frame to the robot-native root pose with the spec's palm transform.
 Options (``--opt key=value``): ``checkpoint`` (default: the shipped one), ``steps`` (K,
 default 3), ``static_world_edges``, ``refine`` (contact refinement of the final grasps,
 ``ggn_bench/contact/refine.py``; timed with the generation; off in the published method),
-``threads`` (torch threads during ``generate``, default 1: intra-op parallelism does not pay at these sizes and oversubscribes a shared CPU badly; the
-caller's setting is restored afterwards), ``allow_unseen_hands``, ``standoff`` (``[low, high]``
-metres beyond the object's extent where the flow starts; default: the checkpoint's training
-value); and
-``no_cross_attention`` / ``no_world_edges`` / ``direct_regression``, which must match how the
-checkpoint was trained (they select a separately trained ablation checkpoint, they cannot
-switch a module off in a trained one).
+``threads`` (torch threads during ``generate``, default 1: intra-op parallelism does not pay at
+these sizes and oversubscribes a shared CPU badly; the caller's setting is restored afterwards),
+``allow_unseen_hands``, ``standoff`` (``[low, high]`` metres beyond the object's extent where
+the flow starts; default: the checkpoint's training value); and ``no_cross_attention`` /
+``no_world_edges`` / ``direct_regression``, which must match how the checkpoint was trained
+(they select a separately trained ablation checkpoint, they cannot switch a module off in a
+trained one).
 """
 
 from __future__ import annotations
@@ -25,20 +25,25 @@ from typing import Any
 import numpy as np
 import torch
 
-from ggn_bench.contact.refine import ContactRefiner
-from ggn_bench.contact.sdf import SDFQuery, compute_sdf, load_sdf
-from ggn_bench.errors import GGNError
-from ggn_bench.generators.base import GeneratorBase, GraspObject, torch_threads
-from ggn_bench.generators.grasp import GraspBatch
-from ggn_bench.geometry import matrix_to_pose
+from ggn_bench.api import (
+    COUNT,
+    ContactRefiner,
+    GGNError,
+    GraspBatch,
+    GraspObject,
+    HandModel,
+    LearnedGenerator,
+    Range,
+    hand_key,
+    matrix_to_pose,
+    object_key,
+)
 from ggn_bench.graspgraphnet.checkpoint import check_hand, load_checkpoint
 from ggn_bench.graspgraphnet.encoders import HandContext
 from ggn_bench.graspgraphnet.flow import integrate, start_joints, start_palms
 from ggn_bench.graspgraphnet.handgraph import HandGraph
-from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch, object_key
+from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch
 from ggn_bench.graspgraphnet.model import grasp_from_state, state_from_grasp
-from ggn_bench.hands.model import HandModel
-from ggn_bench.ranges import COUNT, Range
 
 GENERATOR_VERSION = "1"
 STANDOFF = Range(0, 0.5, high_open=True, unit="metres")
@@ -58,7 +63,7 @@ def checked_standoff(value: Any) -> tuple[float, float]:
     return float(low), float(high)
 
 
-class GraspGraphNetGenerator(GeneratorBase):
+class GraspGraphNetGenerator(LearnedGenerator):
     name = "graspgraphnet"
 
     def __init__(self, checkpoint: str | None = None, steps: int = 3, static_world_edges: bool = False,
@@ -70,7 +75,8 @@ class GraspGraphNetGenerator(GeneratorBase):
         self.refine = bool(refine)
         COUNT.check("graspgraphnet: steps", steps)
         COUNT.check("graspgraphnet: threads", threads)
-        self.steps, self.static_world_edges, self.allow_unseen = int(steps), bool(static_world_edges), bool(allow_unseen_hands)
+        self.steps, self.static_world_edges = int(steps), bool(static_world_edges)
+        self.allow_unseen = bool(allow_unseen_hands)
         self.threads = int(threads)
         self.model, self.info = load_checkpoint(checkpoint)
         cfg = self.model.cfg
@@ -89,48 +95,29 @@ class GraspGraphNetGenerator(GeneratorBase):
         # start joints as in training (0: the open hand, the paper's recipe and older checkpoints)
         self.start_joint_spread = float(self.info.train_config.get("start_joint_spread", 0.0))
         self.version = f"{GENERATOR_VERSION}+{self.info.short_hash}"
-        self._graphs: dict[tuple[str, str], tuple[HandGraph, HandContext]] = {}
         self._hier = HierarchyCache(cfg.levels, cfg.knn_within, cfg.knn_group)
-        self._objects: dict[str, Any] = {}
-        self._refiners: dict[tuple[str, str], ContactRefiner] = {}
-        self._sdfs: dict[str, SDFQuery] = {}
 
     # ---- caches (untimed) ------------------------------------------------------------------------------
     def _graph(self, hand: HandModel) -> tuple[HandGraph, HandContext]:
         """The hand's graph tensors and its state-independent embeddings (link shape codes,
         joint-attribute embeddings): constants of the hand, computed once."""
-        key = (hand.name, hand.spec.content_hash())
-        if key not in self._graphs:
+        def make() -> tuple[HandGraph, HandContext]:
             check_hand(self.info, hand, self.allow_unseen)
             hg = HandGraph.from_hand(hand, self.model.cfg.translation_scale)
             with torch.no_grad():
-                self._graphs[key] = (hg, self.model.hand_context(hg))
-        return self._graphs[key]
+                return hg, self.model.hand_context(hg)
+        return self.cached("hand", hand_key(hand), make)
 
     def _object(self, obj: GraspObject):
-        key = object_key(obj)
-        if key not in self._objects:
-            if len(self._objects) > 64:
-                self._objects.clear()
-            self._objects[key] = (object_batch([obj], self._hier, self.model.cfg.translation_scale),
-                                  torch.as_tensor(np.asarray(obj.points), dtype=torch.float64))
-        return self._objects[key]
+        return self.cached("object", object_key(obj), lambda: (
+            object_batch([obj], self._hier, self.model.cfg.translation_scale),
+            torch.as_tensor(np.asarray(obj.points), dtype=torch.float64)))
 
     def _refiner(self, hand: HandModel) -> ContactRefiner:
-        key = (hand.name, hand.spec.content_hash())
-        if key not in self._refiners:
-            self._refiners[key] = ContactRefiner(hand)
-        return self._refiners[key]
+        return self.cached("refiner", hand_key(hand), lambda: ContactRefiner(hand))
 
-    def _sdf(self, obj: GraspObject) -> SDFQuery:
-        """The object's signed distance grid (cached on disk for assets with a hash)."""
-        key = object_key(obj)
-        if key not in self._sdfs:
-            if len(self._sdfs) > 64:
-                self._sdfs.clear()
-            grid = load_sdf(obj) if getattr(obj, "asset_hash", None) else compute_sdf(list(obj.convex_parts))
-            self._sdfs[key] = SDFQuery(grid)
-        return self._sdfs[key]
+    def _sdf(self, obj: GraspObject):
+        return self.object_sdf(obj)
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
         """Hand constants and the object's FPS/kNN hierarchy (and, to refine, its SDF); the
@@ -142,10 +129,6 @@ class GraspGraphNetGenerator(GeneratorBase):
             self._sdf(obj)
 
     # ---- generation (timed) -------------------------------------------------------------------------------
-    def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
-        with torch_threads(self.threads), torch.no_grad():
-            return self._generate(hand, obj, n, seed)
-
     def _generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch:
         hg, hctx = self._graph(hand)
         ob, points = self._object(obj)

@@ -14,9 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ggn_bench.geometry import matrix_to_rot6d
-from ggn_bench.hands.chain import JOINT_TYPES, Chain, build_chain
-from ggn_bench.hands.model import HandModel
+from ggn_bench.api import JOINT_TYPES, Chain, HandModel, build_chain, matrix_to_rot6d
 
 EDGE_ATTR_DIM = len(JOINT_TYPES) + 3 + 2 + 3 + 6  # type one-hot, axis, limits, origin xyz + 6D
 

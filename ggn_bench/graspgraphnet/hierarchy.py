@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ggn_bench import paths
-from ggn_bench.fileio import atomic_write
+from ggn_bench.api import atomic_write, cache_dir, object_key
 
 HIERARCHY_VERSION = 1
 
@@ -62,7 +61,8 @@ def knn_indices(queries: np.ndarray, points: np.ndarray, k: int) -> np.ndarray:
     return np.take_along_axis(idx, order, 1).astype(np.int64)
 
 
-def build_hierarchy(points: np.ndarray, levels: tuple[int, ...], knn_within: tuple[int, ...], knn_group: int) -> PointHierarchy:
+def build_hierarchy(points: np.ndarray, levels: tuple[int, ...], knn_within: tuple[int, ...],
+                    knn_group: int) -> PointHierarchy:
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) != levels[0]:
         raise ValueError(f"the object has {len(pts)} points; the model expects {levels[0]}")
@@ -78,14 +78,6 @@ def build_hierarchy(points: np.ndarray, levels: tuple[int, ...], knn_within: tup
     return PointHierarchy(tuple(sample), tuple(group), tuple(knn))
 
 
-def object_key(obj) -> str:
-    """``asset_hash`` when the object has one, else a hash of its points."""
-    h = getattr(obj, "asset_hash", None)
-    if h:
-        return str(h)
-    return "pts-" + hashlib.sha256(np.ascontiguousarray(obj.points, dtype=np.float32).tobytes()).hexdigest()[:16]
-
-
 class HierarchyCache:
     """Memory + disk cache of :class:`PointHierarchy` per (object, level layout)."""
 
@@ -96,7 +88,7 @@ class HierarchyCache:
         self._tag = hashlib.sha256(tag.encode()).hexdigest()[:8]
 
     def _path(self, key: str) -> Path:
-        return paths.cache_dir() / "graspgraphnet" / f"hierarchy-v{HIERARCHY_VERSION}" / f"{key}-{self._tag}.npz"
+        return cache_dir() / "graspgraphnet" / f"hierarchy-v{HIERARCHY_VERSION}" / f"{key}-{self._tag}.npz"
 
     def get(self, obj) -> PointHierarchy:
         key = object_key(obj)
@@ -147,7 +139,8 @@ class ObjectBatch:
     knn: list[torch.Tensor]  # per level (O, n_l, k)
 
 
-def object_batch(objs, cache: HierarchyCache, translation_scale: float, device: torch.device | str = "cpu") -> ObjectBatch:
+def object_batch(objs, cache: HierarchyCache, translation_scale: float,
+                 device: torch.device | str = "cpu") -> ObjectBatch:
     """Stack O objects' inputs and their hierarchies."""
     feats, pos, grp, knn = [], [], [], []
     for obj in objs:

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ggn_bench.geometry import matrix_to_rot6d, rot6d_to_matrix
+from ggn_bench.api import matrix_to_rot6d, rot6d_to_matrix
 from ggn_bench.graspgraphnet.config import ModelConfig
 from ggn_bench.graspgraphnet.encoders import (
     HandContext,
@@ -45,7 +45,8 @@ def state_from_grasp(hg: HandGraph, palm_T: torch.Tensor, q: torch.Tensor, scale
     return torch.cat([palm_T[:, :3, 3] * scale, matrix_to_rot6d(palm_T[:, :3, :3]), hg.normalize_q(q)], dim=-1)
 
 
-def grasp_from_state(hg: HandGraph, x: torch.Tensor, scale: float, clip: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+def grasp_from_state(hg: HandGraph, x: torch.Tensor, scale: float,
+                     clip: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
     """States -> palm frames (B, 4, 4) in metres (6D orthonormalised) and q (B, J) radians."""
     B = x.shape[0]
     T = torch.zeros(B, 4, 4, dtype=x.dtype, device=x.device)
@@ -66,7 +67,8 @@ class GraspGraphNet(nn.Module):
         self.object_encoder = ObjectEncoder(cfg)
         self.robot_encoder = RobotEncoder(cfg)
         self.cross_attention = CrossAttention(H, cfg.attention_heads) if cfg.cross_attention else None
-        self.world_layers = nn.ModuleList([WorldEdgeLayer(H) for _ in range(cfg.world_layers)]) if cfg.world_edges else None
+        self.world_layers = (nn.ModuleList([WorldEdgeLayer(H) for _ in range(cfg.world_layers)])
+                             if cfg.world_edges else None)
         # heads: the conditioning (global object descriptor, time) enters through its own
         # linear, computed once per sample and shared by the palm and all joints
         self.cond = nn.Linear(H + cfg.time_dim, 2 * H + H)
@@ -115,7 +117,9 @@ class GraspGraphNet(nn.Module):
             for layer in self.world_layers:
                 h = layer(h, robot.node_pos, obj.enc, sample_obj, edges)
         temb = sinusoidal_embedding(t, cfg.time_dim).to(h.dtype)
-        c_palm, c_joint = self.cond(torch.cat([obj.enc.global_.index_select(0, sample_obj), temb], dim=-1)).split([2 * cfg.hidden, cfg.hidden], -1)
+        cond = self.cond(torch.cat([obj.enc.global_.index_select(0, sample_obj), temb], dim=-1))
+        c_palm, c_joint = cond.split([2 * cfg.hidden, cfg.hidden], -1)
         v_palm = self.palm_head(F.silu(self.palm_in(h[:, hg.palm_hub]) + c_palm))
-        v_q = self.joint_head(F.silu(self.joint_in(h.index_select(1, hg.actuated_child)) + c_joint.unsqueeze(1))).squeeze(-1)
+        joint_h = F.silu(self.joint_in(h.index_select(1, hg.actuated_child)) + c_joint.unsqueeze(1))
+        v_q = self.joint_head(joint_h).squeeze(-1)
         return torch.cat([v_palm, v_q], dim=-1)

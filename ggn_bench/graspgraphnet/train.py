@@ -17,19 +17,24 @@ from typing import Any
 import numpy as np
 import torch
 
-from ggn_bench.data.training_set import TrainingSet, split_objects
-from ggn_bench.errors import GGNError
+from ggn_bench.api import (
+    SHIP_LIMIT_BYTES,
+    GGNError,
+    TrainingLoop,
+    TrainingSet,
+    TrainResult,
+    loss_summary,
+    pick_device,
+    read_log,
+    split_objects,
+    validation_summary,
+)
 from ggn_bench.graspgraphnet import checkpoint
 from ggn_bench.graspgraphnet.config import TrainConfig
 from ggn_bench.graspgraphnet.flow import flow_matching_loss, integrate, make_pairs
 from ggn_bench.graspgraphnet.handgraph import HandGraph
 from ggn_bench.graspgraphnet.hierarchy import HierarchyCache, object_batch
 from ggn_bench.graspgraphnet.model import PALM_DIM, GraspGraphNet
-from ggn_bench.training.device import pick_device
-from ggn_bench.training.log import loss_summary, read_log, validation_summary
-from ggn_bench.training.loop import Trainer as TrainingLoop
-from ggn_bench.training.loop import TrainResult
-from ggn_bench.training.state import SHIP_LIMIT_BYTES
 
 __all__ = ["Trainer", "TrainResult", "lr_lambda", "read_log", "ship_checkpoint", "split_objects", "step_seed"]
 
@@ -60,11 +65,13 @@ class Trainer(TrainingLoop):
         self.device = pick_device(cfg.device)
         self.train_pairs, self.val_pairs = self.take_data(data, hands)
         mc = cfg.model
-        self.graphs = {h: HandGraph.from_hand(self.hands[h], mc.translation_scale, self.device) for h in self.train_hands}
+        self.graphs = {h: HandGraph.from_hand(self.hands[h], mc.translation_scale, self.device)
+                       for h in self.train_hands}
         self.graphs_cpu = (self.graphs if self.device.type == "cpu" else
                            {h: HandGraph.from_hand(self.hands[h], mc.translation_scale) for h in self.train_hands})
         self.hier = HierarchyCache(mc.levels, mc.knn_within, mc.knn_group)
-        self.points = {n: torch.as_tensor(np.asarray(o.points), dtype=torch.float64) for n, o in self.data.objects.items()}
+        self.points = {n: torch.as_tensor(np.asarray(o.points), dtype=torch.float64)
+                       for n, o in self.data.objects.items()}
         torch.manual_seed(cfg.seed)
         self.model = GraspGraphNet(mc).to(self.device)
         self.warm_start()
@@ -89,7 +96,8 @@ class Trainer(TrainingLoop):
         train = [r for r in rows if "loss" in r]
         if not train:
             return {}
-        return (loss_summary(train, "loss") | {"last_loss_palm": train[-1]["loss_palm"], "last_loss_q": train[-1]["loss_q"]}
+        return (loss_summary(train, "loss")
+                | {"last_loss_palm": train[-1]["loss_palm"], "last_loss_q": train[-1]["loss_q"]}
                 | validation_summary(rows, "val_loss"))
 
     def after_checkpoint(self) -> None:
@@ -127,7 +135,9 @@ class Trainer(TrainingLoop):
             losses, _ = self._loss(hand, self.val_pairs[hand], rng, gen, fixed_t)
             rows.append({k: float(v) for k, v in losses.items()})
         self.model.train()
-        return {f"val_{k}": float(np.mean([r[k] for r in rows])) for k in ("loss", "loss_palm", "loss_q")} if rows else {}
+        if not rows:
+            return {}
+        return {f"val_{k}": float(np.mean([r[k] for r in rows])) for k in ("loss", "loss_palm", "loss_q")}
 
     @torch.no_grad()
     def validation_endpoint_error(self, steps: int) -> dict[str, float]:
@@ -152,11 +162,13 @@ class Trainer(TrainingLoop):
         cfg = self.cfg
         k = min(cfg.objects_per_batch, len(pairs))
         chosen = [pairs[i] for i in rng.choice(len(pairs), size=k, replace=False)]
-        fp = make_pairs(self.graphs_cpu[hand], [self.points[p.object] for p in chosen], [(p.palm_T, p.q) for p in chosen],
+        fp = make_pairs(self.graphs_cpu[hand], [self.points[p.object] for p in chosen],
+                        [(p.palm_T, p.q) for p in chosen],
                         cfg.grasps_per_object, gen, cfg.model.translation_scale, cfg.cone_deg,
                         tuple(cfg.standoff), cfg.rotation_cost, cfg.start_joint_spread, cfg.joint_cost)
         fp.x0, fp.x1, fp.sample_obj = fp.x0.to(self.device), fp.x1.to(self.device), fp.sample_obj.to(self.device)
-        ob = object_batch([self.data.objects[p.object] for p in chosen], self.hier, cfg.model.translation_scale, self.device)
+        ob = object_batch([self.data.objects[p.object] for p in chosen], self.hier, cfg.model.translation_scale,
+                          self.device)
         return self.graphs[hand], fp, ob
 
     def _loss(self, hand: str, pairs: list, rng: np.random.Generator,
@@ -170,7 +182,7 @@ class Trainer(TrainingLoop):
             rollout = cfg.rollout_fraction if self.model.training else 0.0
             t0_fraction = cfg.t0_fraction if self.model.training else 0.0
             losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t,
-                                        rollout, cfg.rollout_steps, t0_fraction)
+                                        rollout, cfg.rollout_steps, t0_fraction, cfg.rollout_repair)
         return losses, fp.x0.shape[0]
 
 

@@ -37,7 +37,8 @@ def _inputs(model, hand, obj, n: int = 3, seed: int = 0):
     hg = HandGraph.from_hand(hand, model.cfg.translation_scale)
     ob = object_batch([obj], HierarchyCache(model.cfg.levels, model.cfg.knn_within, model.cfg.knn_group, disk=False),
                       model.cfg.translation_scale)
-    T0 = start_palms(torch.as_tensor(obj.points, dtype=torch.float64), n, torch.Generator().manual_seed(seed), (0.02, 0.06))
+    gen = torch.Generator().manual_seed(seed)
+    T0 = start_palms(torch.as_tensor(obj.points, dtype=torch.float64), n, gen, (0.02, 0.06))
     x0 = state_from_grasp(hg, T0, hg.open_q.double().expand(n, -1), model.cfg.translation_scale).float()
     return hg, model.hand_context(hg), model.encode_objects(ob), torch.zeros(n, dtype=torch.long), x0
 
@@ -167,7 +168,8 @@ def test_rollout_training_states_aim_at_x1_from_the_samplers_state(model, object
     assert set(k.tolist()) == {1, 2} and torch.allclose(t, k / 3)
     assert torch.allclose(xt, rollout_states(model, hg, hctx, octx, so, x0, k, 3), atol=1e-6)
     assert torch.allclose(xt + (1 - t[:, None]) * target, x1, atol=1e-5)
-    assert not torch.allclose(xt, (1 - t[:, None]) * x0 + t[:, None] * x1, atol=1e-3)  # an untrained model is off the line
+    # an untrained model is off the line
+    assert not torch.allclose(xt, (1 - t[:, None]) * x0 + t[:, None] * x1, atol=1e-3)
     # half: some of each
     t, _, _ = training_states(model, hg, hctx, octx, pairs, torch.Generator().manual_seed(0), rollout_fraction=0.5)
     on_grid = torch.isclose(t * 3, torch.round(t * 3), atol=1e-6) & (t > 0.1)

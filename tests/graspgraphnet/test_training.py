@@ -242,7 +242,8 @@ def test_t0_fraction_puts_that_share_of_the_batch_at_time_zero(tmp_path, tiny_se
     from ggn_bench.graspgraphnet.flow import training_states
 
     tr = Trainer(tiny_config(tmp_path, hands=("barrett",)), tiny_set, hands)
-    hg, fp, ob = tr._batch("barrett", tr.train_pairs["barrett"], np.random.default_rng(0), torch.Generator().manual_seed(0))
+    rng, gen = np.random.default_rng(0), torch.Generator().manual_seed(0)
+    hg, fp, ob = tr._batch("barrett", tr.train_pairs["barrett"], rng, gen)
     octx, hctx = tr.model.encode_objects(ob), tr.model.hand_context(hg)
     def times(frac):
         return training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1), t0_fraction=frac)
@@ -253,6 +254,39 @@ def test_t0_fraction_puts_that_share_of_the_batch_at_time_zero(tmp_path, tiny_se
     t_half, _, _ = times(0.5)
     assert 0 < int((t_half == 0).sum()) < len(t_half)
     assert torch.equal(t_half[t_half > 0], t_plain[t_half > 0]), "the other samples keep their times"
+
+
+def test_rollout_repair_targets_the_grasp_nearest_to_the_rollout_state(tmp_path, tiny_set, hands):
+    """With every sample a rollout state, repairing sends each towards the annotated grasp nearest
+    to where the sampler is (checked against a brute-force search), and without it towards x1."""
+    from ggn_bench.graspgraphnet.flow import nearest_states, training_states
+
+    tr = Trainer(tiny_config(tmp_path, hands=("barrett",)), tiny_set, hands)
+    rng, gen = np.random.default_rng(0), torch.Generator().manual_seed(0)
+    hg, fp, ob = tr._batch("barrett", tr.train_pairs["barrett"], rng, gen)
+    octx, hctx = tr.model.encode_objects(ob), tr.model.hand_context(hg)
+    plain = training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1), rollout_fraction=1.0)
+    repaired = training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1), rollout_fraction=1.0,
+                               rollout_repair=True)
+    assert torch.equal(plain[0], repaired[0]) and torch.equal(plain[1], repaired[1]), "the same states and times"
+    t, xt, target = repaired
+    goal = xt + (1 - t[:, None]) * target
+    assert torch.allclose(plain[1] + (1 - t[:, None]) * plain[2], fp.x1, atol=1e-5)
+    near = nearest_states(hg, xt, fp.sample_obj, fp)
+    assert torch.allclose(goal, near, atol=1e-5)
+    from ggn_bench.graspgraphnet.model import grasp_from_state
+
+    T, _ = grasp_from_state(hg, xt.double(), fp.pairing.scale, clip=True)
+    for i in range(len(xt)):  # brute force: the object's grasp of least translation + rotation cost
+        T1, _ = fp.targets[int(fp.sample_obj[i])]
+        R0, R1 = T[i, :3, :3].numpy(), T1[:, :3, :3].numpy()
+        angle = np.arccos(np.clip((np.einsum("ij,bij->b", R0, R1) - 1) / 2, -1, 1))
+        cost = np.linalg.norm((T1[:, :3, 3].numpy() - T[i, :3, 3].numpy()) * fp.pairing.scale, axis=1)
+        cost = cost + fp.pairing.rotation_cost * angle
+        Tn, _ = grasp_from_state(hg, near[i:i + 1].double(), fp.pairing.scale)
+        chosen = np.argmin(np.abs(T1[:, :3, 3].numpy() - Tn[0, :3, 3].numpy()).sum(axis=1))
+        assert cost[chosen] <= cost.min() + 1e-9, i
+    assert not torch.allclose(near, fp.x1), "the rollout states are not all nearest to their x0's target"
 
 
 def test_generator_starts_joints_as_the_run_trained(tmp_path, tiny_set, hands, objects, tiny_checkpoint, monkeypatch):
@@ -266,7 +300,8 @@ def test_generator_starts_joints_as_the_run_trained(tmp_path, tiny_set, hands, o
     cfg = dataclasses.replace(tiny_config(tmp_path, steps=1, hands=("barrett",)), start_joint_spread=0.5)
     Trainer(cfg, tiny_set, hands).run()
     hand, obj = hands["barrett"], objects["sphere"]
-    spread, plain = (create_generator("graspgraphnet", checkpoint=str(c)) for c in (tmp_path / "model.pt", tiny_checkpoint))
+    spread, plain = (create_generator("graspgraphnet", checkpoint=str(c))
+                     for c in (tmp_path / "model.pt", tiny_checkpoint))
     assert (spread.start_joint_spread, plain.start_joint_spread) == (0.5, 0.0)
     q_spread, q_plain = (np.asarray(g.generate(hand, obj, 64, seed=1).q) for g in (spread, plain))
     half_range = (hand.upper - hand.lower) / 2
@@ -316,14 +351,14 @@ def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
                       "--direct-regression", "--cone-deg", "180", "--val-objects", "1",
                       "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4",
                       "--state-dir", str(tmp_path / "state"), "--start-joint-spread", "0.3", "--joint-cost", "2",
-                      "--t0-fraction", "0.25")
+                      "--t0-fraction", "0.25", "--rollout-repair")
     assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
                               objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
                               device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
                               val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
                               rollout_steps=4, state_dir=str(tmp_path / "state"), start_joint_spread=0.3,
-                              joint_cost=2.0, t0_fraction=0.25, model=ModelConfig(cross_attention=False, world_edges=False,
-                                                                 direct_regression=True))
+                              joint_cost=2.0, t0_fraction=0.25, rollout_repair=True,
+                              model=ModelConfig(cross_attention=False, world_edges=False, direct_regression=True))
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
     defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
     changed = {k for k in fields if getattr(cfg, k) != getattr(defaults, k)}
