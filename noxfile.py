@@ -24,7 +24,7 @@ def tests(session: nox.Session) -> None:
 def lint(session: nox.Session) -> None:
     """ruff check (style, imports, bugbear, pyupgrade)."""
     session.install("ruff>=0.5")
-    session.run("ruff", "check", "ggn_bench", "tests", "hands", "noxfile.py")
+    session.run("ruff", "check", "ggn_bench", "tests", "hands", "baselines", "scripts", "noxfile.py")
 
 
 @nox.session

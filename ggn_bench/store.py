@@ -384,7 +384,8 @@ def _check_pair(chunk: Path, rows: pd.DataFrame) -> None:
     edited or copied into another chunk would otherwise count under the wrong pair."""
     names = {(slug(str(h)), slug(str(o))) for h, o in zip(rows["hand"], rows["object"])}
     if names - {(chunk.parent.name, chunk.stem)}:
-        found = ", ".join(f"{h}/{o}" for h, o in sorted({(str(h), str(o)) for h, o in zip(rows["hand"], rows["object"])}))
+        found = ", ".join(f"{h}/{o}" for h, o in sorted(
+            {(str(h), str(o)) for h, o in zip(rows["hand"], rows["object"])}))
         raise GGNError(f"{chunk}: its rows are trials of {found}, not of the pair its path names "
                        f"({chunk.parent.name}/{chunk.stem}); the chunk was edited or moved: delete it and rerun")
 

@@ -110,7 +110,8 @@ def outputs(source: Path) -> dict[Path, bytes]:
             src = source / hs.reference_dir / "meshes" / name
             if not src.is_file():
                 raise SystemExit(f"{src}: reference mesh not found (pass --source, the folder of the reference hands)")
-            header = f"{hs.attribution}\nsource mesh: {hs.reference_dir}/meshes/{name}; licence: LICENSE beside this file"
+            header = (f"{hs.attribution}\nsource mesh: {hs.reference_dir}/meshes/{name}; "
+                      "licence: LICENSE beside this file")
             out[folder / name.replace(".dae.obj", ".obj")] = hull_obj(src, header)
         out[folder / "LICENSE"] = (hs.attribution + "\n\n" + hs.licence).encode()
     return out

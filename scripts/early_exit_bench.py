@@ -82,7 +82,8 @@ def main() -> None:
             if (k + 1) % 50 == 0:
                 print(f"{k + 1}/{len(jobs)} pairs", flush=True)
     trials = [r for res in results for r in res[1:]]
-    print("| method | trials | stopped | success full / exit | flags differ | trials/s full | trials/s exit | factor | max abs diff final (stopped) |")
+    print("| method | trials | stopped | success full / exit | flags differ | trials/s full | trials/s exit | factor "
+          "| max abs diff final (stopped) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for m in args.methods.split(","):
         sel = [res for (mm, _, _), res in zip(jobs, results) if mm == m]
@@ -92,7 +93,8 @@ def main() -> None:
         stopped = [r for r in t if r["stopped_at_step"] is not None]
         differ = sum(r["success_full"] != r["success_exit"] for r in t)
         diff = max((abs(r["final_full"] - r["final_exit"]) for r in stopped), default=float("nan"))
-        print(f"| {m} | {n} | {len(stopped)} | {sum(r['success_full'] for r in t)} / {sum(r['success_exit'] for r in t)} "
+        print(f"| {m} | {n} | {len(stopped)} | "
+              f"{sum(r['success_full'] for r in t)} / {sum(r['success_exit'] for r in t)} "
               f"| {differ} | {n / cf:.2f} | {n / ce:.2f} | {cf / ce:.2f} | {diff * 1000:.2f} mm |")
     differ = [r for r in trials if r["success_full"] != r["success_exit"]]
     for r in differ[:20]:

@@ -135,9 +135,11 @@ def run_piece(name: str, cfg: SearchConfig, hand_name: str, grasps: int, out: Pa
                             "success": bool(tr.success), "final_displacement_m": float(tr.final_displacement_m),
                             "penetration_mm": float(tr.penetration_mm), "contact_links": int(tr.contact_links),
                             "energy": sr.energy, "exact_energy": et, "exact_contact": ec, "exact_penetration": ep})
+        at_default = sum(x["success"] for x in records
+                         if x["object"] == obj_name and x["iterations"] == 100 and x["particles"] == 32)
         print(f"{name} {hand_name} {obj_name}: {cpu:.1f} CPU s for {len(rows)} grasps x {cfg.iterations} iterations; "
               f"success at 100 its / 32 particles: "
-              f"{sum(x['success'] for x in records if x['object'] == obj_name and x['iterations'] == 100 and x['particles'] == 32)}"
+              f"{at_default}"
               f"/{len(rows)}", flush=True)
     doc = {"config": name, "search": cfg.to_dict(), "deviations": list(cfg.deviations()), "hand": hand_name,
            "grasps_per_pair": grasps, "objects": list(OBJECTS), "timing": timing, "records": records}
@@ -166,8 +168,9 @@ def table(out: Path) -> str:
     lines = []
     base = {(r["hand"], r["object"], r["row"], r["iterations"], r["particles"]): r
             for d in docs.get("exact", []) for r in d["records"]}
-    lines.append("| search | hands | CPU s / grasp (100 its) | success @100 / 32 | mean exact energy | E_contact | E_pen | "
-                 "energy - exact (paired) | max depth (sim), median | vs exact: won / lost | success @50 | @25 | @10 |")
+    lines.append("| search | hands | CPU s / grasp (100 its) | success @100 / 32 | mean exact energy | "
+                 "E_contact | E_pen | energy - exact (paired) | max depth (sim), median | vs exact: won / lost | "
+                 "success @50 | @25 | @10 |")
     lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     order = [c for c in CONFIGS if c in docs] + [c for c in docs if c not in CONFIGS]
     for name in order:
@@ -178,12 +181,15 @@ def table(out: Path) -> str:
         cpu = _cpu_per_grasp_iteration(ds) * 100
         paired = [r["exact_energy"] - base[k]["exact_energy"] for r in sel
                   if (k := (r["hand"], r["object"], r["row"], 100, 32)) in base]
-        succ = {it: sum(r["success"] for r in rec if r["iterations"] == it and r["particles"] == 32) for it in ITERATIONS}
-        both = [(r["success"], base[k]["success"]) for r in sel if (k := (r["hand"], r["object"], r["row"], 100, 32)) in base]
+        succ = {it: sum(r["success"] for r in rec if r["iterations"] == it and r["particles"] == 32)
+                for it in ITERATIONS}
+        both = [(r["success"], base[k]["success"]) for r in sel
+                if (k := (r["hand"], r["object"], r["row"], 100, 32)) in base]
         won, lost = sum(a and not b for a, b in both), sum(b and not a for a, b in both)
         mark = f" (default at {fast_search().iterations} its)" if name == DEFAULT else ""
         lines.append(f"| {name}{mark} | {','.join(sorted(d['hand'] for d in ds))} | {cpu:.1f} | {succ[100]}/{n} | "
-                     f"{np.mean([r['exact_energy'] for r in sel]):.3f} | {np.mean([r['exact_contact'] for r in sel]):.3f} | "
+                     f"{np.mean([r['exact_energy'] for r in sel]):.3f} | "
+                     f"{np.mean([r['exact_contact'] for r in sel]):.3f} | "
                      f"{np.mean([r['exact_penetration'] for r in sel]) * 1000:.2f} mm | "
                      f"{(f'{np.mean(paired):+.3f}' if paired else 'n/a')} | "
                      f"{np.median([r['penetration_mm'] for r in sel]):.1f} mm | {won} / {lost} | "
@@ -199,13 +205,15 @@ def table(out: Path) -> str:
             cells = []
             for p in PARTICLES:
                 s = [r for r in rec if r["iterations"] == it and r["particles"] == p]
-                cells.append(f"{sum(r['success'] for r in s)}/{len(s)}, E {np.mean([r['exact_energy'] for r in s]):.3f}")
+                cells.append(f"{sum(r['success'] for r in s)}/{len(s)}, "
+                             f"E {np.mean([r['exact_energy'] for r in s]):.3f}")
             lines.append(f"| {it} | " + " | ".join(cells) + " |")
     per_hand = []
     for name in order:
         rec = [r for d in docs[name] for r in d["records"] if r["iterations"] == 100 and r["particles"] == 32]
         per_hand.append(f"| {name} | " + " | ".join(
-            f"{sum(r['success'] for r in rec if r['hand'] == h)}/{sum(1 for r in rec if r['hand'] == h)}" for h in HANDS) + " |")
+            f"{sum(r['success'] for r in rec if r['hand'] == h)}/{sum(1 for r in rec if r['hand'] == h)}"
+            for h in HANDS) + " |")
     lines += ["", "Success at 100 iterations, 32 particles, per hand", "| search | " + " | ".join(HANDS) + " |",
               "|---|" + "---|" * len(HANDS), *per_hand]
     return "\n".join(lines)

@@ -105,7 +105,8 @@ def simulate(config: str, hand_name: str, grasps: pd.DataFrame, source: Path) ->
             obj = load_object(obj_name)
             from ggn_bench.generators.grasp import GraspBatch
 
-            batch = GraspBatch(hand_name, np.stack(rows["palm_pose"].map(np.asarray)), np.stack(rows["q"].map(np.asarray)))
+            batch = GraspBatch(hand_name, np.stack(rows["palm_pose"].map(np.asarray)),
+                               np.stack(rows["q"].map(np.asarray)))
             results = GraspEvaluator(hand, obj, protocol).run(batch.q, batch.root_poses(hand))
             for (_, row), r in zip(rows.iterrows(), results, strict=True):
                 out.append({"config": config, "hand": hand_name, "object": obj_name, "closed_on": row["closed_on"],
@@ -165,7 +166,8 @@ def main() -> None:
             t0 = time.time()
             df = simulate(config, hand, grasps, args.hand_source)
             df.to_parquet(path)
-            print(f"{config} / {hand}: {100 * df['success'].mean():.1f} % of {len(df)} ({time.time() - t0:.0f} s)", flush=True)
+            print(f"{config} / {hand}: {100 * df['success'].mean():.1f} % of {len(df)} "
+                  f"({time.time() - t0:.0f} s)", flush=True)
     trials = pd.concat([pd.read_parquet(p) for p in sorted((args.out / "trials").glob("*.parquet"))])
     text = table(trials)
     (args.out / "factors.md").write_text(

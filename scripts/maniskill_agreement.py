@@ -47,7 +47,8 @@ def reference_objects(proc40_every: int) -> list[str]:
     return list(resolve_object_set("proc40"))[::proc40_every] + list(BENCH40)
 
 
-def pair_trials(method: str, generator, hand, obj, n: int, seed: int, protocol: Protocol) -> tuple[list[PairedTrial], float, float]:
+def pair_trials(method: str, generator, hand, obj, n: int, seed: int,
+                protocol: Protocol) -> tuple[list[PairedTrial], float, float]:
     """The pair's valid grasps through both backends; (trials, SAPIEN and ManiSkill3 CPU seconds)."""
     batch = generator.generate(hand, obj, n, pair_seed(seed, hand.name, obj.name))
     ok = [i for i, r in enumerate(problems(batch, hand, n)) if r is None]
@@ -75,7 +76,8 @@ def main() -> int:
     ap.add_argument("--grasps", type=int, default=10, help="grasps per (method, hand, object)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--alpha", type=float, default=0.01)
-    ap.add_argument("--budget-s", type=float, default=float("inf"), help="start no new pair after this many CPU seconds")
+    ap.add_argument("--budget-s", type=float, default=float("inf"),
+                    help="start no new pair after this many CPU seconds")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     protocol = Protocol()
@@ -118,7 +120,8 @@ def main() -> int:
         text += f"\nPartial reference set: {stopped}.\n"
     if skipped:
         text += f"\n{len(skipped)} pairs skipped: " + "; ".join(skipped) + "\n"
-    (args.out / "agreement.json").write_text(json.dumps({**a.to_dict(), "seconds_per_trial": per, "stopped": stopped, "skipped": skipped,
+    (args.out / "agreement.json").write_text(json.dumps({**a.to_dict(), "seconds_per_trial": per, "stopped": stopped,
+                                                         "skipped": skipped,
                                                          "hands_asked": args.hands, "objects": objects,
                                                          "methods": args.methods, "grasps": args.grasps,
                                                          "seed": args.seed}, indent=2))

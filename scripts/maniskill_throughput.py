@@ -102,7 +102,8 @@ def measure(hand, objs, protocol, backend, size, trials, pen, sapien):
             "agreement": a.fraction, "disagreeing": len(a.disagreeing), "not_run": failed,
             "sapien_success": sum(s[0] for s in sapien[:size]) / size,
             "maniskill_success": sum(r.success for r in results) / size,
-            "disagreeing_threshold_mm": [round(t.threshold_distance_mm(protocol.threshold_m), 3) for t in a.disagreeing]}
+            "disagreeing_threshold_mm": [round(t.threshold_distance_mm(protocol.threshold_m), 3)
+                                         for t in a.disagreeing]}
 
 
 def device_name(backend: str) -> str:
@@ -115,7 +116,8 @@ def device_name(backend: str) -> str:
 
 def markdown(rows: list[dict], device: str) -> str:
     lines = [f"Device: {device}", "",
-             "| hand | envs | trials/s (scene building included) | trials/s (stepping) | wall s | agreement with SAPIEN | disagreeing | success SAPIEN / ManiSkill3 |",
+             "| hand | envs | trials/s (scene building included) | trials/s (stepping) | wall s "
+             "| agreement with SAPIEN | disagreeing | success SAPIEN / ManiSkill3 |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['hand']} | {r['envs']} | {r['trials_per_s']:.1f} | {r['stepping_trials_per_s']:.1f} | "

@@ -176,7 +176,8 @@ def main() -> None:
     ap.add_argument("--grasps", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--checkpoint", default=None, help="GraspGraphNet checkpoint whose errors are measured (default: shipped)")
+    ap.add_argument("--checkpoint", default=None,
+                    help="GraspGraphNet checkpoint whose errors are measured (default: shipped)")
     ap.add_argument("--ggn-objects", default=None,
                     help="measure the model's errors on these objects only (its training objects), comma-separated")
     ap.add_argument("--label", default="shipped", help="name of that model in the tables")
@@ -210,7 +211,8 @@ def main() -> None:
         for part, letters in GGN_PARTS.items():
             rows = run("replay", hand, objects, f"ggn-{args.label}-errors-{part}", args,
                        {**replay, "errors": str(err_file), "parts": letters}, trials)
-            table.append({"hand": hand, "kind": f"ggn-{args.label}-{part}", "size": float("nan"), **held_among(rows, base)})
+            table.append({"hand": hand, "kind": f"ggn-{args.label}-{part}", "size": float("nan"),
+                          **held_among(rows, base)})
         errs.append(err)
     table = pd.DataFrame(table)
     sizes = pd.concat(sizes_rows, ignore_index=True)

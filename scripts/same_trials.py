@@ -27,8 +27,10 @@ def main(a: str, b: str) -> int:
     differ = [(i, col) for col in rows[0].columns for i in range(len(rows[0]))
               if not _same(rows[0].at[i, col], rows[1].at[i, col])]
     for i, col in differ[:10]:
-        print(f"  DIFFERS {' x '.join(str(rows[0].at[i, k]) for k in KEY)}: {col} {rows[0].at[i, col]!r} vs {rows[1].at[i, col]!r}")
-    print(f"{len(rows[0])} trials, {len({i for i, _ in differ})} differ: {'FAILED' if differ else 'PASSED (bit-identical)'}")
+        print(f"  DIFFERS {' x '.join(str(rows[0].at[i, k]) for k in KEY)}: "
+              f"{col} {rows[0].at[i, col]!r} vs {rows[1].at[i, col]!r}")
+    print(f"{len(rows[0])} trials, {len({i for i, _ in differ})} differ: "
+          f"{'FAILED' if differ else 'PASSED (bit-identical)'}")
     return 1 if differ else 0
 
 

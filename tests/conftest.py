@@ -14,7 +14,8 @@ from ggn_bench import paths
 def _isolated_dirs(tmp_path_factory: pytest.TempPathFactory):
     """Never write into the user's cache or the checkout's hands/generated during tests."""
     root = tmp_path_factory.mktemp("ggn-home")
-    old = {k: os.environ.get(k) for k in ("GGN_BENCH_CACHE", "GGN_BENCH_HANDS", "GGN_BENCH_GENERATED_HANDS", "GGN_HAND_SOURCE")}
+    old = {k: os.environ.get(k)
+           for k in ("GGN_BENCH_CACHE", "GGN_BENCH_HANDS", "GGN_BENCH_GENERATED_HANDS", "GGN_HAND_SOURCE")}
     os.environ["GGN_BENCH_CACHE"] = str(root / "cache")
     os.environ["GGN_BENCH_HANDS"] = str(root / "user-hands")
     os.environ["GGN_BENCH_GENERATED_HANDS"] = str(root / "generated-hands")

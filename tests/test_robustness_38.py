@@ -54,7 +54,8 @@ def test_numbers_out_of_range_are_refused_with_the_range(capsys, tmp_path, args,
     assert not (tmp_path / "out").exists() and not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("flag, needle", [("--hand", "--hand names no hand"), ("--objects", "--objects names no object")])
+@pytest.mark.parametrize("flag, needle", [("--hand", "--hand names no hand"),
+                                          ("--objects", "--objects names no object")])
 def test_an_empty_hand_or_object_list_is_an_error(capsys, tmp_path, flag, needle):
     line = refused(capsys, "run", "-m", "heuristic", flag, "", "--out", str(tmp_path))
     assert needle in line

@@ -330,7 +330,7 @@ TWO_FINGERS = """<?xml version="1.0"?>
   <joint name="j1" type="revolute"><parent link="palm"/><child link="f1"/><origin xyz="-0.03 0 0.01"/>
     <axis xyz="0 -1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
 </robot>
-"""
+"""  # noqa: E501
 
 
 def test_a_urdf_with_links_f0_f1_is_checked_and_added_without_a_spec(capsys, tmp_path, monkeypatch):

@@ -61,22 +61,32 @@ def _minutes(seconds: float) -> str:
 def run_command(
     method: Annotated[str, typer.Option("--method", "-m", help="Generator name (see `ggn-bench methods`).")],
     hand: Annotated[str, typer.Option("--hand", help="Hand name, comma list, 'base', 'ablations' or 'all'.")] = "base",
-    objects: Annotated[str, typer.Option("--objects", help="Object set (proc40, bench40, ...), comma list or mesh path.")] = "proc40",
+    objects: Annotated[str, typer.Option("--objects", help=(
+        "Object set (proc40, bench40, ...), comma list or mesh path."))] = "proc40",
     grasps: Annotated[int, number_option("--grasps", "-n", range=COUNT, help="Grasps per (hand, object).")] = 100,
     seed: Annotated[int, number_option("--seed", range=SEED)] = 0,
     workers: Annotated[int, number_option("--workers", "-j", range=COUNT, help="Simulation worker processes.")] = 1,
     out: Annotated[Path, typer.Option("--out", help="Results root; the run goes to OUT/<run_id>/.")] = Path("results"),
     opt: Annotated[list[str] | None, typer.Option("--opt", help="Method option key=value (repeatable).")] = None,
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help=(
+        "Build base hands from reference URDFs here."))] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD): fast or paper.")] = "fast",
-    scale: Annotated[float | None, number_option("--scale", range=POSITIVE, help="Scale mesh-file objects by this (0.001: the file is in millimetres).")] = None,
-    time_limit: Annotated[float, number_option("--time-limit", range=TIME_LIMIT, help="Seconds allowed per prepare() and generate() call.")] = 600.0,
-    max_penetration: Annotated[float | None, number_option("--max-penetration-mm", range=PENETRATION_MM, help="Also require penetration <= this for success.")] = None,
-    executor: Annotated[str, typer.Option("--executor", help="Where the simulation jobs run: 'process' (worker processes here) or 'ray' (Ray tasks; pip install -e '.[ray]').")] = "process",
-    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
-    sim_backend: Annotated[str, typer.Option("--sim-backend", help="Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' (ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md).")] = "sapien",
-    early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help="Stop a trial once its failure is certain (the same outcome as the full simulation; docs/reproducibility.md); --no-early-exit simulates every step.")] = True,
-    grasp_metrics: Annotated[bool, typer.Option("--grasp-metrics/--no-grasp-metrics", help="Compute each grasp's quality metrics (Q1, force closure, contacts; docs/metrics.md) in the workers; --no-grasp-metrics leaves them for `ggn-bench metrics RUN`. Not part of the run's identity.")] = True,
+    scale: Annotated[float | None, number_option("--scale", range=POSITIVE, help=(
+        "Scale mesh-file objects by this (0.001: the file is in millimetres)."))] = None,
+    time_limit: Annotated[float, number_option("--time-limit", range=TIME_LIMIT, help=(
+        "Seconds allowed per prepare() and generate() call."))] = 600.0,
+    max_penetration: Annotated[float | None, number_option("--max-penetration-mm", range=PENETRATION_MM, help=(
+        "Also require penetration <= this for success."))] = None,
+    executor: Annotated[str, typer.Option("--executor", help=(
+        "Where the simulation jobs run: 'process' (worker processes here) or 'ray' "
+        "(Ray tasks; pip install -e '.[ray]')."))] = "process",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help=(
+        "Ray cluster to run on (auto, HOST:6379); default: a local Ray instance."))] = None,
+    sim_backend: Annotated[str, typer.Option("--sim-backend", help=(
+        "Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' "
+        "(ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md)."))] = "sapien",
+    early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help="Stop a trial once its failure is certain (the same outcome as the full simulation; docs/reproducibility.md); --no-early-exit simulates every step.")] = True,  # noqa: E501
+    grasp_metrics: Annotated[bool, typer.Option("--grasp-metrics/--no-grasp-metrics", help="Compute each grasp's quality metrics (Q1, force closure, contacts; docs/metrics.md) in the workers; --no-grasp-metrics leaves them for `ggn-bench metrics RUN`. Not part of the run's identity.")] = True,  # noqa: E501
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.generators.registry import create_generator
@@ -143,12 +153,18 @@ def verify_command(
     pairs: Annotated[int, number_option("--pairs", range=COUNT, help="How many (hand, object) pairs to sample.")] = 5,
     per_pair: Annotated[int, number_option("--per-pair", range=COUNT, help="Trials to re-simulate per pair.")] = 4,
     seed: Annotated[int, number_option("--seed", range=SEED, help="Seed of the sample.")] = 0,
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run` (default: the run's own).")] = None,
-    preset: Annotated[str | None, typer.Option("--preset", help="Object processing preset (default: the run's own).")] = None,
-    mode: Annotated[str, typer.Option("--mode", help="auto (bitwise on the machine that made the run, else statistical), bitwise or statistical.")] = "auto",
-    margin_mm: Annotated[float, number_option("--margin-mm", range=Range(0, unit="millimetres"), help="Statistical check: displacements this close to the threshold are borderline.")] = 5.0,
-    jitter: Annotated[int, number_option("--jitter", range=COUNT, help="Statistical check: jittered copies per trial (palm moved 1 um) that decide borderline.")] = 4,
-    alpha: Annotated[float, number_option("--alpha", range=FRACTION, help="Statistical check: significance of a real disagreement.")] = 0.01,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help=(
+        "As for `run` (default: the run's own)."))] = None,
+    preset: Annotated[str | None, typer.Option("--preset", help=(
+        "Object processing preset (default: the run's own)."))] = None,
+    mode: Annotated[str, typer.Option("--mode", help=(
+        "auto (bitwise on the machine that made the run, else statistical), bitwise or statistical."))] = "auto",
+    margin_mm: Annotated[float, number_option("--margin-mm", range=Range(0, unit="millimetres"), help=(
+        "Statistical check: displacements this close to the threshold are borderline."))] = 5.0,
+    jitter: Annotated[int, number_option("--jitter", range=COUNT, help=(
+        "Statistical check: jittered copies per trial (palm moved 1 um) that decide borderline."))] = 4,
+    alpha: Annotated[float, number_option("--alpha", range=FRACTION, help=(
+        "Statistical check: significance of a real disagreement."))] = 0.01,
 ) -> None:
     """Re-simulate a sample of a run's trials; fail (exit 1) on a real disagreement with the stored ones.
 

@@ -194,7 +194,8 @@ def call_limited(what: str, fn, limit_s: float, *args: Any) -> tuple[Any, float,
     return value, elapsed, None
 
 
-def generate_timed(generator, hand, obj, n: int, seed: int, limit_s: float) -> tuple[GraspBatch | None, float, str | None]:
+def generate_timed(generator, hand, obj, n: int, seed: int,
+                   limit_s: float) -> tuple[GraspBatch | None, float, str | None]:
     """(batch, seconds per grasp, failure reason); a return value that is not a GraspBatch is
     a failure with the reason, not a crash of the runner."""
     batch, seconds, failure = call_limited("generator", generator.generate, limit_s, hand, obj, n, seed)
@@ -258,8 +259,10 @@ def _rows(run: Run, cfg: RunConfig, hand, obj, batch: GraspBatch | None, spg: fl
           reasons: list[str | None], sims: dict[int, dict]) -> pd.DataFrame:
     n = cfg.grasps
     nan = float("nan")
-    pp = np.asarray(batch.palm_pose, float) if batch is not None and np.shape(batch.palm_pose) == (n, 7) else np.full((n, 7), nan)
-    qq = np.asarray(batch.q, float) if batch is not None and np.shape(batch.q) == (n, hand.dof) else np.full((n, hand.dof), nan)
+    pp = (np.asarray(batch.palm_pose, float) if batch is not None and np.shape(batch.palm_pose) == (n, 7)
+          else np.full((n, 7), nan))
+    qq = (np.asarray(batch.q, float) if batch is not None and np.shape(batch.q) == (n, hand.dof)
+          else np.full((n, hand.dof), nan))
     records = []
     for i in range(n):
         s = sims.get(i)

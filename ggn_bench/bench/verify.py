@@ -147,7 +147,8 @@ class VerifyReport:
                          f"largest displacement change: {max(finite, default=0.0) * 1000:.3g} mm")
             if self.mode == "statistical":
                 lines.append(f"  borderline: {len(self.borderline)}/{n} (within {self.margin_m * 1000:g} mm of the "
-                             f"{self.threshold_m * 1000:g} mm threshold, or changed by a {JITTER_M * 1e6:g} um palm shift); "
+                             f"{self.threshold_m * 1000:g} mm threshold, "
+                             f"or changed by a {JITTER_M * 1e6:g} um palm shift); "
                              f"outcome changes outside them: {len(self.unexplained_flips)} (p = {self.p_flips:.3g})")
                 lines.append(f"  success: stored {k0}/{n}, now {k1}/{n} (two-sided p = {self.p_rate:.3g}, "
                              f"alpha {self.alpha:g})")

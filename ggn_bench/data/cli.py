@@ -67,21 +67,33 @@ SYNTH_COLUMNS = (TextColumn("[bold]{task.description}"), BarColumn(), MofNComple
 @app.command("synth")
 def synth_command(
     hands: Annotated[str, typer.Option("--hands", help="Hand name, comma list, 'base' or 'all'.")],
-    objects: Annotated[str, typer.Option("--objects", help="Object set(s) or names, comma list (e.g. proc-train:40,gso-train).")],
+    objects: Annotated[str, typer.Option("--objects", help=(
+        "Object set(s) or names, comma list (e.g. proc-train:40,gso-train)."))],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder (created; resumed if it exists).")],
-    per_object: Annotated[int, number_option("--per-object", "-n", range=COUNT, help="Validated grasps wanted per (hand, object).")] = 100,
-    workers: Annotated[int, number_option("--workers", "-j", range=COUNT, help="Worker processes (one pair each, one torch thread).")] = 1,
+    per_object: Annotated[int, number_option("--per-object", "-n", range=COUNT, help=(
+        "Validated grasps wanted per (hand, object)."))] = 100,
+    workers: Annotated[int, number_option("--workers", "-j", range=COUNT, help=(
+        "Worker processes (one pair each, one torch thread)."))] = 1,
     seed: Annotated[int, number_option("--seed", range=SEED)] = 0,
-    recipe: Annotated[str, typer.Option("--recipe", help="'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser), 'learned' (fast, started from a generator's grasps) or 'dexgraspnet' (150 steps).")] = "fast",
-    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value, e.g. checkpoint=PATH (repeatable).")] = None,
+    recipe: Annotated[str, typer.Option("--recipe", help=(
+        "'fast' (default: approach + 30 annealing steps), 'approach' (no optimiser), "
+        "'learned' (fast, started from a generator's grasps) or 'dexgraspnet' (150 steps)."))] = "fast",
+    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help=(
+        "Option of the start generator (recipe 'learned'), key=value, e.g. checkpoint=PATH (repeatable)."))] = None,
     batch: Annotated[int, number_option("--batch", range=COUNT, help="Candidates optimised per round.")] = 128,
     steps: Annotated[int | None, number_option("--steps", range=STEPS, help="Annealing steps per round.")] = None,
-    max_rounds: Annotated[int, number_option("--max-rounds", range=COUNT, help="Rounds per pair before giving up on the count.")] = 8,
-    contact_rule: Annotated[str, typer.Option("--contact-rule", help="Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger).")] = "any",
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Build base hands from reference URDFs here.")] = None,
+    max_rounds: Annotated[int, number_option("--max-rounds", range=COUNT, help=(
+        "Rounds per pair before giving up on the count."))] = 8,
+    contact_rule: Annotated[str, typer.Option("--contact-rule", help=(
+        "Contact indices: 'any' candidate (DexGraspNet) or 'per_finger' (one per finger)."))] = "any",
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help=(
+        "Build base hands from reference URDFs here."))] = None,
     preset: Annotated[str, typer.Option("--preset", help="Object processing preset (CoACD).")] = "fast",
-    executor: Annotated[str, typer.Option("--executor", help="Where the pairs run: 'process' (worker processes here) or 'ray' (Ray tasks; pip install -e '.[ray]').")] = "process",
-    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster to run on (auto, HOST:6379); default: a local Ray instance.")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=(
+        "Where the pairs run: 'process' (worker processes here) or 'ray' "
+        "(Ray tasks; pip install -e '.[ray]')."))] = "process",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help=(
+        "Ray cluster to run on (auto, HOST:6379); default: a local Ray instance."))] = None,
 ) -> None:
     """Synthesize validated grasps: make candidates (a recipe), simulate, keep successes."""
     from ggn_bench.data.runner import SynthJob, run_synthesis
@@ -137,13 +149,18 @@ def synth_command(
 
 @app.command("bench")
 def bench_command(
-    recipes: Annotated[str, typer.Option("--recipes", help="Comma list of recipes (fast, approach, learned, dexgraspnet).")] = "fast",
-    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help="Option of the start generator (recipe 'learned'), key=value (repeatable).")] = None,
-    hands: Annotated[str, typer.Option("--hands", help="Comma list of hands, one benchmark row each.")] = ",".join(TRAINING_HANDS),
-    objects: Annotated[str, typer.Option("--objects", help="Object sets or names (training objects, not bench40).")] = "cmap-train:4,gso-train:4",
+    recipes: Annotated[str, typer.Option("--recipes", help=(
+        "Comma list of recipes (fast, approach, learned, dexgraspnet)."))] = "fast",
+    start_opt: Annotated[list[str] | None, typer.Option("--start-opt", help=(
+        "Option of the start generator (recipe 'learned'), key=value (repeatable)."))] = None,
+    hands: Annotated[str, typer.Option("--hands", help=(
+        "Comma list of hands, one benchmark row each."))] = ",".join(TRAINING_HANDS),
+    objects: Annotated[str, typer.Option("--objects", help=(
+        "Object sets or names (training objects, not bench40)."))] = "cmap-train:4,gso-train:4",
     per_object: Annotated[int, number_option("--per-object", "-n", range=COUNT)] = 30,
     workers: Annotated[int, number_option("--workers", "-j", range=COUNT)] = 2,
-    out: Annotated[Path | None, typer.Option("--out", help="Keep the datasets here (default: a temporary folder).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help=(
+        "Keep the datasets here (default: a temporary folder)."))] = None,
     as_json: Annotated[Path | None, typer.Option("--json", help="Also write the rows to this JSON file.")] = None,
 ) -> None:
     """Synthesis throughput per recipe and hand: validated grasps per minute, pass rate, diversity."""
@@ -220,8 +237,10 @@ def verify_command(
 def import_cmap_command(
     path: Annotated[Path, typer.Argument(help="CMapDataset file, e.g. cmap_dataset.pt.")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder to write.")],
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="Folder with the reference hand URDFs (default: GGN_HAND_SOURCE or ../shared/data/hands).")] = None,
-    tolerance_mm: Annotated[float, number_option("--tolerance-mm", range=Range(0, low_open=True, unit="millimetres"), help="Max FK disagreement per link.")] = 1.0,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help=(
+        "Folder with the reference hand URDFs (default: GGN_HAND_SOURCE or ../shared/data/hands)."))] = None,
+    tolerance_mm: Annotated[float, number_option("--tolerance-mm", range=Range(0, low_open=True, unit="millimetres"),
+                                                 help="Max FK disagreement per link.")] = 1.0,
 ) -> None:
     """Convert CMapDataset grasps to this benchmark's palm pose + joints, verified by FK."""
     from ggn_bench.data.cmap import import_cmap

@@ -67,7 +67,8 @@ def merge_datasets(shards: list[Path], out: Path) -> MergeSummary:
             src = ds.path(pair.hand, pair.object)
             rows = ds.load(pair.hand, pair.object)  # the whole file, not only two columns
             if key in plan and not _same_grasps(plan[key][1], rows):
-                raise GGNError(f"{src}: pair {key} is also in {plan[key][0]} with other grasps; shards must not overlap")
+                raise GGNError(f"{src}: pair {key} is also in {plan[key][0]} with other grasps; "
+                               "shards must not overlap")
             if target.has(pair.hand, pair.object) and not _same_grasps(target.load(pair.hand, pair.object), rows):
                 raise GGNError(f"{src}: pair {key} is already in {out} with other grasps")
             plan.setdefault(key, (src, rows))

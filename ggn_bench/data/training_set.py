@@ -119,7 +119,8 @@ class TrainingSet:
             pp = torch.as_tensor(np.stack(g["palm_pose"].to_numpy()), dtype=torch.float64)
             q = torch.as_tensor(np.stack(g["q"].to_numpy()), dtype=torch.float64)
             if dofs is not None and q.shape[1] != dofs[hand]:
-                raise GGNError(f"training grasps of '{hand}' on '{obj}' have {q.shape[1]} joints; the hand has {dofs[hand]}")
+                raise GGNError(f"training grasps of '{hand}' on '{obj}' have {q.shape[1]} joints; "
+                               f"the hand has {dofs[hand]}")
             if obj not in objects:
                 objects[obj] = load(obj)
             pairs.setdefault(hand, []).append(PairGrasps(obj, pose_to_matrix(pp), q))
@@ -127,7 +128,8 @@ class TrainingSet:
 
     def summary(self) -> dict:
         return {"hash": self.hash, "grasps": self.num_grasps, "objects": len(self.objects),
-                "pairs": {h: {"objects": len(p), "grasps": int(sum(len(x.q) for x in p))} for h, p in self.pairs.items()}}
+                "pairs": {h: {"objects": len(p), "grasps": int(sum(len(x.q) for x in p))}
+                          for h, p in self.pairs.items()}}
 
 
 def split_objects(data: TrainingSet, n_val: int, seed: int) -> tuple[dict[str, list], dict[str, list]]:

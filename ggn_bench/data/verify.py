@@ -104,5 +104,6 @@ def verify_dataset(root: Path) -> VerifyReport:
         if rel not in files:
             problems.append(Problem(ds.manifest_path, f"pair {key} has a synthesis report but no shard ({rel})"))
         elif files[rel].get("rows") != report.get("kept"):
-            problems.append(Problem(root / rel, f"{files[rel].get('rows')} rows, but its report kept {report.get('kept')}"))
+            problems.append(Problem(root / rel, f"{files[rel].get('rows')} rows, "
+                                                f"but its report kept {report.get('kept')}"))
     return VerifyReport(Path(root), len(files), total, problems)

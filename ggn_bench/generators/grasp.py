@@ -50,7 +50,8 @@ def problems(batch: GraspBatch, hand: HandModel, n: int, limit_tol: float = 1e-3
             out.append("zero quaternion")
         elif ((q[i] < hand.lower - limit_tol) | (q[i] > hand.upper + limit_tol)).any():
             j = int(np.argmax((hand.lower - q[i]).clip(0) + (q[i] - hand.upper).clip(0)))
-            out.append(f"joint {hand.actuated_joint_names[j]} = {q[i, j]:.3f} outside [{hand.lower[j]:.3f}, {hand.upper[j]:.3f}]")
+            out.append(f"joint {hand.actuated_joint_names[j]} = {q[i, j]:.3f} "
+                       f"outside [{hand.lower[j]:.3f}, {hand.upper[j]:.3f}]")
         else:
             out.append(None)
     return out

@@ -41,7 +41,8 @@ class ReplayGenerator(GeneratorBase):
             raise GGNError("method 'replay': errors=FILE draws measured errors; it does not combine "
                            "with translate_mm, rotate_deg or joint_rad")
         if not parts or set(parts) - set("trq"):
-            raise GGNError(f"method 'replay': parts must be letters of 'trq' (translation, rotation, joints), got {parts!r}")
+            raise GGNError("method 'replay': parts must be letters of 'trq' (translation, rotation, joints), "
+                           f"got {parts!r}")
         self.path = Path(path)
         self.translate_m, self.rotate_rad = translate_mm / 1000.0, np.deg2rad(rotate_deg)
         self.joint_rad, self.parts = float(joint_rad), parts

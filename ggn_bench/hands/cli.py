@@ -69,7 +69,8 @@ def list_cmd(hand_source: HandSource = None, as_json: AsJson = False, all_hands:
             source = f"{r['base_hand']} {variant_label(r['name'], with_base=False)}"
         else:
             source = Path(r["urdf"]).name
-        t.add_row(r["name"], r.get("family") or r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]), fingers, source)
+        t.add_row(r["name"], r.get("family") or r["kind"], str(r["links"]), str(r["joints"]), str(r["dof"]),
+                  fingers, source)
     for r in broken:
         t.add_row(r["name"], f"{r['kind']} (broken)", "-", "-", "-", "-", "[red]cannot be loaded, see below[/]")
     out.print(t)
@@ -95,10 +96,12 @@ def show_cmd(name: str, hand_source: HandSource = None, as_json: AsJson = False)
         t.add_column(col)
     finger_of = {j: f["id"] for f in s["fingers"] for j in f["joints"]}
     for i, (j, qo) in enumerate(zip(s["actuated_joints"], s["open_q"])):
-        t.add_row(str(i), j["name"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", f"{qo:.3f}", finger_of.get(j["name"], ""))
+        t.add_row(str(i), j["name"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", f"{qo:.3f}",
+                  finger_of.get(j["name"], ""))
     out.print(t)
     for f in s["fingers"]:
-        out.print(f"{f['id']} {f['name']}: root joint {f['root_joint']}, tip {f['tip_link']}, joints {', '.join(f['joints'])}")
+        out.print(f"{f['id']} {f['name']}: root joint {f['root_joint']}, tip {f['tip_link']}, "
+                  f"joints {', '.join(f['joints'])}")
     out.print(f"abduction joints (left alone by the squeeze): {', '.join(s['abduction_joints']) or '-'}")
 
 

@@ -181,7 +181,8 @@ class HandModel:
             if g.box is not None:
                 m = trimesh.creation.box(extents=np.asarray(g.box.size, float))
             elif g.cylinder is not None:
-                m = trimesh.creation.cylinder(radius=float(g.cylinder.radius), height=float(g.cylinder.length), sections=24)
+                m = trimesh.creation.cylinder(radius=float(g.cylinder.radius), height=float(g.cylinder.length),
+                                              sections=24)
             elif g.sphere is not None:
                 m = trimesh.creation.icosphere(subdivisions=2, radius=float(g.sphere.radius))
             elif g.mesh is not None:

@@ -118,7 +118,8 @@ class HandName:
         if len(set(ks)) != len(ks):
             raise HandError(f"{where}: a finger has two length scales; give each finger one _f<k>l<x>")
         gone = set(self.removed)
-        for label, fingers in (("scaled", ks), ("locked", self.locked), ("shortened (distal link removed)", self.distal)):
+        for label, fingers in (("scaled", ks), ("locked", self.locked),
+                               ("shortened (distal link removed)", self.distal)):
             both = sorted(gone & set(fingers))
             if both:
                 raise HandError(f"{where}: finger F{both[0]} is removed (_wo_f{both[0]}) and also {label}; "
@@ -211,7 +212,8 @@ def hand_sort_key(hand: str) -> tuple[int, str, int, tuple[float, ...], str]:
     p = parse_hand_name(hand)
     rank = PAPER_ORDER.index(p.base) if p.base in PAPER_ORDER else len(PAPER_ORDER)
     detail: tuple[float, ...] = {
-        None: (), "scaled": (float(p.scale or 0),), "finger-scaled": tuple(v for k, x in p.lengths for v in (k, float(x))),
+        None: (), "scaled": (float(p.scale or 0),),
+        "finger-scaled": tuple(v for k, x in p.lengths for v in (k, float(x))),
         "distal": p.distal, "locked": p.locked, "composed": (),
     }.get(p.family, (len(p.removed), *p.removed))
     return (rank, p.base, _FAMILY_RANK[p.family], detail, hand)

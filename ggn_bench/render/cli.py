@@ -77,12 +77,14 @@ def render_command(
     run: Annotated[Path, typer.Argument(help="A results run folder (results/<run_id>).", show_default=False)],
     hand: Annotated[str, typer.Option("--hand", help="Hand of the trials to draw.")],
     object: Annotated[str, typer.Option("--object", help="Object of the trials to draw, e.g. proc40/mug.")],
-    grasp: Annotated[list[int] | None, number_option("--grasp", range=STEPS, help="Grasp index to draw (repeatable).")] = None,
+    grasp: Annotated[list[int] | None, number_option("--grasp", range=STEPS, help=(
+        "Grasp index to draw (repeatable)."))] = None,
     outcome: Annotated[Outcome, typer.Option("--outcome", help="Without --grasp: which trials.")] = Outcome.any,
     count: Annotated[int, number_option("--count", range=Range(1, 20), help="Without --grasp: how many.")] = 4,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="PNG to write, '.png' added unless it ends so "
                                               "(default: <hand>-<object>.png here).")] = None,
-    hand_source: Annotated[Path | None, typer.Option("--hand-source", help="As for `run` (default: the run's own).")] = None,
+    hand_source: Annotated[Path | None, typer.Option("--hand-source", help=(
+        "As for `run` (default: the run's own)."))] = None,
 ) -> None:
     """Draw trials of a run: the hand's collision geometry on the object, two views per grasp,
     green for a success and red for a failure."""

@@ -62,8 +62,8 @@ def report_command(
         typer.Argument(help="Run folders, or folders holding runs at any depth (default: results).",
                       show_default=False),
     ] = None,
-    format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format (html: one self-contained page, "
-                                                                  "written to --out, default report.html).")] = DEFAULT_FORMAT,
+    format: Annotated[ReportFormat, typer.Option("--format", "-f", help=(
+        "Output format (html: one self-contained page, written to --out, default report.html)."))] = DEFAULT_FORMAT,
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Write the report here instead of printing it.")
     ] = None,
@@ -83,7 +83,7 @@ def report_command(
                                                     "that may be loaded and drawn (repeatable; by default none is "
                                                     "read).")] = None,
 ) -> None:
-    """Print the paper's tables (success per hand, finger removal, per object, penetration, grasp metrics, diversity)."""
+    """Print the paper's tables (success per hand, finger removal, per object, penetration, grasp metrics, diversity)."""  # noqa: E501
     found = find_runs(runs) if runs else find_runs([DEFAULT_RESULTS], skip=[REFERENCE_RUNS])
     if not runs and REFERENCE_RUNS.is_dir():  # the committed references are CI's, not the user's runs
         typer.echo(f"(the committed reference runs in {REFERENCE_RUNS} are left out: name the folder to include them)",
@@ -115,7 +115,8 @@ def report_command(
 
 def check_command(
     run: Annotated[list[Path], typer.Argument(help="Current run folders, or folders of runs.")],
-    against: Annotated[Path, typer.Option("--against", help="Reference run folder, or folder of runs, to compare with.")],
+    against: Annotated[Path, typer.Option("--against", help=(
+        "Reference run folder, or folder of runs, to compare with."))],
     alpha: Annotated[
         float, typer.Option("--alpha", help="Significance level of the one-sided drop test.",
                      min=0.0, max=1.0)

@@ -81,7 +81,8 @@ def to_html(tables: Sequence[Table]) -> str:
     for t in tables:
         cls = [' class="k"' if i < t.key_columns else "" for i in range(len(t.columns))]
         parts.append(f"<h3>{html.escape(t.title)}</h3><table>")
-        parts.append("<tr>" + "".join(f"<th{c}>{html.escape(h)}</th>" for c, h in zip(cls, t.columns, strict=True)) + "</tr>")
+        parts.append("<tr>" + "".join(f"<th{c}>{html.escape(h)}</th>" for c, h in zip(cls, t.columns, strict=True))
+                     + "</tr>")
         parts += ["<tr>" + "".join(f"<td{c}>{html.escape(v)}</td>" for c, v in zip(cls, r, strict=True)) + "</tr>"
                   for r in t.rows]
         parts.append("</table>")

@@ -75,7 +75,8 @@ def refuse_mixed_backends(metas: Mapping[str, RunMeta], where: str) -> None:
     asked (``--mix-backends``)."""
     backends = sorted({m.sim_backend for m in metas.values()})
     if len(backends) > 1:
-        runs = "; ".join(f"{b}: {', '.join(sorted(r for r, m in metas.items() if m.sim_backend == b))}" for b in backends)
+        runs = "; ".join(f"{b}: {', '.join(sorted(r for r, m in metas.items() if m.sim_backend == b))}"
+                         for b in backends)
         raise GGNError(f"{where}: runs of different simulator backends ({runs}); outcomes near the success "
                        f"threshold differ between simulators: pass --mix-backends to compare them anyway")
 

@@ -110,7 +110,8 @@ def reach_spheres(robot) -> ReachSpheres:
         path = 0.0
         for joint, below in zip(chain[moving[0]:], chain[moving[0] + 1:]):
             # both pivots in the frame of the link between them: a fixed distance
-            path += float(np.linalg.norm(_pose_matrix(below.pose_in_parent)[:3, 3] - _pose_matrix(joint.pose_in_child)[:3, 3]))
+            path += float(np.linalg.norm(_pose_matrix(below.pose_in_parent)[:3, 3]
+                                         - _pose_matrix(joint.pose_in_child)[:3, 3]))
             if joint.type == "prismatic":
                 path += float(np.abs(np.asarray(joint.limit, dtype=np.float64)).max())
         own = _pose_matrix(chain[-1].pose_in_child)[:3, 3]
@@ -127,7 +128,8 @@ def force_schedule(protocol: Protocol) -> np.ndarray:
     """(N, 3) acceleration of the object at each simulator step of a trial (m/s^2): none during
     the squeeze, ``force_per_mass`` along each push direction in turn."""
     squeeze = np.zeros((protocol.squeeze_steps * protocol.substeps, 3))
-    pushes = [np.tile(protocol.force_per_mass * np.asarray(d, dtype=np.float64), (protocol.push_steps * protocol.substeps, 1))
+    pushes = [np.tile(protocol.force_per_mass * np.asarray(d, dtype=np.float64),
+                      (protocol.push_steps * protocol.substeps, 1))
               for d in protocol.push_directions]
     return np.concatenate([squeeze, *pushes])
 

@@ -97,7 +97,8 @@ def agreement(trials: Sequence[PairedTrial], threshold_m: float, alpha: float = 
 def summary_markdown(a: Agreement) -> str:
     """The figures as Markdown: agreement, per hand, and the disagreements by threshold distance."""
     lines = [f"Outcomes agree in {a.agreeing} of {a.trials} trials ({100 * a.fraction:.1f} %).", "",
-             "| hand | trials | SAPIEN success | ManiSkill3 success | p (ManiSkill3 lower) | p (SAPIEN lower) | within check tolerance |",
+             "| hand | trials | SAPIEN success | ManiSkill3 success | p (ManiSkill3 lower) | p (SAPIEN lower) "
+             "| within check tolerance |",
              "|---|---|---|---|---|---|---|"]
     for h in a.hands:
         lines.append(f"| {h.hand} | {h.trials} | {100 * h.sapien_successes / h.trials:.1f} % | "
@@ -110,6 +111,7 @@ def summary_markdown(a: Agreement) -> str:
         lines += ["", "| method | hand | object | grasp | SAPIEN mm | ManiSkill3 mm | nearer to threshold (mm) |",
                   "|---|---|---|---|---|---|---|"]
         for t in a.disagreeing:
-            lines.append(f"| {t.method} | {t.hand} | {t.object} | {t.grasp_index} | {1000 * t.sapien_displacement_m:.2f} | "
+            lines.append(f"| {t.method} | {t.hand} | {t.object} | {t.grasp_index} | "
+                         f"{1000 * t.sapien_displacement_m:.2f} | "
                          f"{1000 * t.maniskill_displacement_m:.2f} | {t.threshold_distance_mm(a.threshold_m):.2f} |")
     return "\n".join(lines) + "\n"

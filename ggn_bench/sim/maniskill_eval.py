@@ -20,9 +20,10 @@ What ManiSkill3 makes different, and how it is handled (measured in ``docs/manis
   ``cuda_rigid_body_force`` (what ``Actor.apply_force`` does).
 * **Escaped objects.** Parallel environments share one PhysX scene, ``SimConfig.spacing`` apart;
   an object thrown out of its hand would keep flying into its neighbours. An object farther
-  than ``ESCAPE_M`` (checked every ``ESCAPE_CHECK`` control steps) from where it started (during the squeeze) or from where the squeeze left it
-  (during the pushes) is stopped and parked there: the trial fails, and its row keeps the
-  distance reached (>= ``ESCAPE_M``), not the final one. The same rule runs on CPU, so CI tests it.
+  than ``ESCAPE_M`` (checked every ``ESCAPE_CHECK`` control steps) from where it started (during
+  the squeeze) or from where the squeeze left it (during the pushes) is stopped and parked there:
+  the trial fails, and its row keeps the distance reached (>= ``ESCAPE_M``), not the final one.
+  The same rule runs on CPU, so CI tests it.
 * **The exact early exit** (``Protocol.early_exit``, ``sim/early_exit.py``) is not used here:
   the environments of a batch step together, so stopping one saves nothing until all are done,
   and the escape rule above already parks lost objects. Every step runs; outcomes are the same.
@@ -69,7 +70,8 @@ try:
             SimConfig,
         )
 except ImportError as exc:  # the optional extra is not installed
-    raise GGNError(f"--sim-backend maniskill needs ManiSkill3, which is not importable ({exc}): {INSTALL_HINT}") from None
+    raise GGNError(f"--sim-backend maniskill needs ManiSkill3, which is not importable ({exc}): "
+                   f"{INSTALL_HINT}") from None
 
 ESCAPE_M = 1.0  # m: an object this far from its reference is parked (50x the success threshold)
 ESCAPE_CHECK = 5  # control steps between the checks (an object at 10 m/s moves 0.5 m between two)

@@ -181,7 +181,8 @@ class GraspEvaluator:
             return None
         T = np.asarray(pose.to_transformation_matrix(), dtype=np.float64)
         com = T[:3, :3] @ rule.com_local + T[:3, 3]
-        return rule.check(step, com, np.asarray(body.linear_velocity, dtype=np.float64), T[:3, :3], start, after_squeeze)
+        return rule.check(step, com, np.asarray(body.linear_velocity, dtype=np.float64), T[:3, :3], start,
+                          after_squeeze)
 
     def _contact_links(self, scene, body) -> int:
         links = set()

@@ -29,5 +29,6 @@ def run_and_report(trainer, resume: bool, show: Callable[[Console, dict], None],
     again = "rerun the same command to continue" if trainer.paths.committed else "rerun with --resume to continue"
     state = f"stopped; {again}" if res.stopped_early else "done"
     console.print(f"{state} at step {res.step}/{trainer.total_steps}; checkpoint {trainer.paths.last}, "
-                  f"model {trainer.paths.model}" + (f", best {trainer.paths.best}" if trainer.paths.best.is_file() else ""))
+                  f"model {trainer.paths.model}"
+                  + (f", best {trainer.paths.best}" if trainer.paths.best.is_file() else ""))
     return res

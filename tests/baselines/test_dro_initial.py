@@ -29,8 +29,9 @@ def test_training_start_tilts_the_target_about_an_axis_orthogonal_to_the_approac
     lo, hi = _limits()
     gen = torch.Generator().manual_seed(1)
     target = torch.eye(4, dtype=torch.float64).repeat(200, 1, 1)
-    target[:, :3, :3] = axis_angle_to_matrix(torch.nn.functional.normalize(torch.randn(200, 3, generator=gen,
-                                             dtype=torch.float64), dim=-1), torch.rand(200, generator=gen, dtype=torch.float64) * 3)
+    target[:, :3, :3] = axis_angle_to_matrix(
+        torch.nn.functional.normalize(torch.randn(200, 3, generator=gen, dtype=torch.float64), dim=-1),
+        torch.rand(200, generator=gen, dtype=torch.float64) * 3)
     target[:, :3, 3] = torch.randn(200, 3, generator=gen, dtype=torch.float64) * 0.1
     q, root = training_start(target, lo, hi, torch.Generator().manual_seed(2))
     assert q.shape == (200, len(lo)) and torch.equal(root[:, :3, 3], target[:, :3, 3])

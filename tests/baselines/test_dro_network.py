@@ -356,7 +356,8 @@ def test_upstream_loader_names_the_bad_key() -> None:
     before = {k: v.clone() for k, v in dst.state_dict().items()}
     missing = dict(good)
     del missing["transformer_robot.model.decoder.layers.0.src_attn.linears.2.weight"]
-    with pytest.raises(ValueError, match=r"missing key 'transformer_robot\.model\.decoder\.layers\.0\.src_attn\.linears\.2\.weight'"):
+    with pytest.raises(ValueError, match=r"missing key "
+                       r"'transformer_robot\.model\.decoder\.layers\.0\.src_attn\.linears\.2\.weight'"):
         load_upstream_state_dict(dst, missing)
     for key, shape in (("encoder_object.conv4.0.weight", (16, 16, 1, 2)), ("kernel.mlp.0.weight", (24, 40))):
         bad = dict(good)

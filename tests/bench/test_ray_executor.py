@@ -153,7 +153,8 @@ def test_a_synthesis_pair_on_ray_survives_its_worker_dying_and_matches_this_proc
     assert marker.exists()  # the first try killed its worker; Ray ran the pair again
     here = run_synthesis(_synth_job(tmp_path / "here", marker))  # inline, the marker is there now
     (a,), (b,) = here.reports, on_ray.reports
-    assert dataclasses.replace(a, optimize_s=0.0, simulate_s=0.0) == dataclasses.replace(b, optimize_s=0.0, simulate_s=0.0)
+    assert (dataclasses.replace(a, optimize_s=0.0, simulate_s=0.0)
+            == dataclasses.replace(b, optimize_s=0.0, simulate_s=0.0))
     assert a.simulated > 0
     pd.testing.assert_frame_equal(GraspDataset(tmp_path / "here").load("allegro", OBJECTS[0]),
                                   GraspDataset(tmp_path / "ray").load("allegro", OBJECTS[0]))

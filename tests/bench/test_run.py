@@ -61,7 +61,8 @@ def test_sigkill_mid_run_then_rerun_matches_uninterrupted(tmp_path, meshes):
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     cmd = [sys.executable, "-c", "from ggn_bench.cli import main; main()", "run", *args]
     killed_out = tmp_path / "killed"
-    proc = subprocess.Popen([*cmd, "--out", str(killed_out)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen([*cmd, "--out", str(killed_out)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     deadline = time.time() + 240
     while time.time() < deadline and not list(killed_out.glob("*/chunks/*/*.parquet")):
         time.sleep(0.05)

@@ -123,8 +123,9 @@ def test_d3_prepare_that_raises_fails_that_pair_only(tmp_path, meshes):
     assert good["failure"].isna().all()  # the other pair ran
 
 
-@pytest.mark.parametrize("method,needle", [("tests.plugins:NoneGenerator", "generator returned NoneType, not a GraspBatch"),
-                                           ("tests.plugins:TupleGenerator", "generator returned tuple, not a GraspBatch")])
+@pytest.mark.parametrize("method,needle",
+                         [("tests.plugins:NoneGenerator", "generator returned NoneType, not a GraspBatch"),
+                          ("tests.plugins:TupleGenerator", "generator returned tuple, not a GraspBatch")])
 def test_d4_a_generator_returning_something_else_is_a_recorded_failure(tmp_path, meshes, method, needle):
     s = run_benchmark(RunConfig(method=method, hands=("allegro",), objects=(meshes[0],), grasps=2, out=tmp_path))
     df = read_chunks(s.run_dir)

@@ -1,5 +1,6 @@
 """Benchmarks: GraspGraphNet generation (ms per grasp at batch 1 and 100 for K = 1, 3, 10 on
-Allegro, object encoding included; K = 3 also with contact refinement) and training throughput (samples/s, fp32 and bf16).
+Allegro, object encoding included; K = 3 also with contact refinement) and training throughput
+(samples/s, fp32 and bf16).
 
 Run: ``pytest tests/benchmarks/test_bench_graspgraphnet.py --benchmark-enable`` (one torch thread).
 ``ms_per_grasp`` is wall time; ``cpu_ms_per_grasp`` is this process's CPU time, which stays

@@ -100,7 +100,8 @@ def test_a_shard_of_another_config_is_named_even_with_its_entry_rewritten(tmp_pa
     src, dst = other.path("allegro", "proc40/cube_medium"), ds.path("allegro", "proc40/cube_medium")
     shutil.copy(src, dst)
     m = ds.manifest()
-    m["files"][ds.relative("allegro", "proc40/cube_medium")] = other.manifest()["files"][other.relative("allegro", "proc40/cube_medium")]
+    m["files"][ds.relative("allegro", "proc40/cube_medium")] = (
+        other.manifest()["files"][other.relative("allegro", "proc40/cube_medium")])
     ds.write_manifest({k: v for k, v in m.items() if k != "format_version"})
     problems = _problems(ds.root)
     assert len(problems) == 1 and str(dst) in problems[0] and "another config" in problems[0]
@@ -114,7 +115,8 @@ def test_a_manifest_entry_that_lies_about_rows_is_named(tmp_path):
     assert any("3 rows, the manifest says 4" in p for p in _problems(ds.root))
 
 
-@pytest.mark.parametrize("change, words", [({"seed": 1}, "another seed"), ({"preset": "paper"}, "another object preset"),
+@pytest.mark.parametrize("change, words", [({"seed": 1}, "another seed"),
+                                           ({"preset": "paper"}, "another object preset"),
                                            ({"batch": 64}, "another synthesis config")])
 def test_merge_refuses_another_seed_preset_or_config(tmp_path, change, words):
     a = make_set(tmp_path / "a", pairs=PAIRS[:1])
@@ -133,7 +135,8 @@ def test_merge_upgrades_a_format_1_shard_and_recognises_it_as_the_same_grasps(tm
         schema = pa.schema([pa.field(f.name, pa.list_(pa.float64()) if f.name in ("palm_pose", "q") else
                                      pa.float64() if pa.types.is_floating(f.type) else
                                      pa.int64() if pa.types.is_integer(f.type) else f.type) for f in GRASP_SCHEMA])
-        table = pa.Table.from_pandas(_rows(hand, obj, n), schema=schema, preserve_index=False) if n else schema.empty_table()
+        table = (pa.Table.from_pandas(_rows(hand, obj, n), schema=schema, preserve_index=False) if n
+                 else schema.empty_table())
         pq.write_table(table, old.path(hand, obj), compression="zstd")
     json_m = {k: v for k, v in m.items() if k not in ("files", "identity")}
     old.manifest_path.write_text(json.dumps({**json_m, "format_version": 1}))

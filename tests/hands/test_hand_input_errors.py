@@ -61,14 +61,19 @@ BAD_NUMBERS = {
     "limit_upper_abc": (LIMIT_JA1, LIMIT_JA1.replace('upper="1.5"', 'upper="abc"'), 8, "joint 'ja1'", 'upper="abc"'),
     "limit_lower_nan": (LIMIT_JA1, LIMIT_JA1.replace('lower="0"', 'lower="nan"'), 8, "joint 'ja1'", 'lower="nan"'),
     "limit_effort_inf": (LIMIT_JA1, LIMIT_JA1.replace('effort="1"', 'effort="inf"'), 8, "joint 'ja1'", 'effort="inf"'),
-    "limit_velocity_word": (LIMIT_JA1, LIMIT_JA1.replace('velocity="1"', 'velocity="fast"'), 8, "joint 'ja1'", 'velocity="fast"'),
-    "origin_xyz_word": ('<origin xyz="0 0 0.04"/>', '<origin xyz="0 zero 0.04"/>', 9, "joint 'ja2'", 'xyz="0 zero 0.04"'),
+    "limit_velocity_word": (LIMIT_JA1, LIMIT_JA1.replace('velocity="1"', 'velocity="fast"'), 8, "joint 'ja1'",
+                            'velocity="fast"'),
+    "origin_xyz_word": ('<origin xyz="0 0 0.04"/>', '<origin xyz="0 zero 0.04"/>', 9, "joint 'ja2'",
+                        'xyz="0 zero 0.04"'),
     "origin_xyz_nan": ('<origin xyz="0 0 0.04"/>', '<origin xyz="0 nan 0.04"/>', 9, "joint 'ja2'", 'xyz="0 nan 0.04"'),
-    "origin_rpy_short": ('<origin xyz="0 0 0.04"/>', '<origin xyz="0 0 0.04" rpy="0 1"/>', 9, "joint 'ja2'", 'rpy="0 1"'),
+    "origin_rpy_short": ('<origin xyz="0 0 0.04"/>', '<origin xyz="0 0 0.04" rpy="0 1"/>', 9, "joint 'ja2'",
+                         'rpy="0 1"'),
     "axis_word": ('<axis xyz="0 1 0"/>', '<axis xyz="0 one 0"/>', 8, "joint 'ja1'", 'xyz="0 one 0"'),
-    "mimic_multiplier": ('{mimic}', MIMIC.replace('multiplier="0.5"', 'multiplier="half"'), 11, "joint 'jb2'", 'multiplier="half"'),
+    "mimic_multiplier": ('{mimic}', MIMIC.replace('multiplier="0.5"', 'multiplier="half"'), 11, "joint 'jb2'",
+                         'multiplier="half"'),
     "mimic_offset_inf": ('{mimic}', MIMIC.replace('offset="0.1"', 'offset="-inf"'), 11, "joint 'jb2'", 'offset="-inf"'),
-    "mass_word": ('<link name="palm">', INERTIAL.replace('value="0.1"', 'value="heavy"'), 3, "link 'palm'", 'value="heavy"'),
+    "mass_word": ('<link name="palm">', INERTIAL.replace('value="0.1"', 'value="heavy"'), 3, "link 'palm'",
+                  'value="heavy"'),
     "inertia_nan": ('<link name="palm">', INERTIAL.replace('iyy="1e-4"', 'iyy="nan"'), 3, "link 'palm'", 'iyy="nan"'),
 }
 
@@ -113,7 +118,8 @@ BAD_FIELDS = {
     "fingers_int": ("name: toy\nurdf: hand.urdf\nfingers: 42\n", "'fingers'"),
     "finger_not_mapping": ("name: toy\nurdf: hand.urdf\nfingers: [ja1, jb1]\n", "'fingers[0]'"),
     "finger_root_joint_list": (GOOD_SPEC.replace("root_joint: jb1", "root_joint: [jb1]"), "'fingers[1].root_joint'"),
-    "finger_tip_point_word": (GOOD_SPEC.replace("tip_link: b2}", "tip_link: b2, tip_point: [0, x, 0]}"), "'fingers[1].tip_point'"),
+    "finger_tip_point_word": (GOOD_SPEC.replace("tip_link: b2}", "tip_link: b2, tip_point: [0, x, 0]}"),
+                              "'fingers[1].tip_point'"),
     "abduction_joints_string": (GOOD_SPEC + "abduction_joints: ja1\n", "'abduction_joints'"),
     "excluded_links_mapping": (GOOD_SPEC + "excluded_links: {a1: true}\n", "'excluded_links'"),
     "open_q_word": (GOOD_SPEC + "open_q: {ja1: open}\n", "'open_q.ja1'"),
@@ -277,7 +283,8 @@ def test_duplicate_fingers_are_rejected(capsys, tmp_path, case):
 def test_overlapping_fingers_are_rejected(capsys, tmp_path):
     """A finger rooted inside another finger (ja2 is below ja1) is the same finger twice."""
     write(tmp_path, GOOD_URDF)
-    spec = write(tmp_path, GOOD_SPEC.replace("root_joint: jb1, tip_link: b2", "root_joint: ja2, tip_link: a2"), "spec.yaml")
+    spec = write(tmp_path, GOOD_SPEC.replace("root_joint: jb1, tip_link: b2", "root_joint: ja2, tip_link: a2"),
+                 "spec.yaml")
     code, _, err = cli(capsys, "hands", "check", str(spec))
     one_line_error(code, err, "spec.yaml", "fingers F1 and F2 overlap")
 

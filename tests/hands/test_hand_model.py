@@ -79,7 +79,8 @@ def test_barrett_mimic_couples_joints():
     np.testing.assert_allclose(full[:, mov.index("bh_j21_joint")], q[:, act.index("bh_j11_joint")])
 
 
-@pytest.mark.parametrize("name,dof,fingers", [("allegro", 16, 4), ("shadow", 22, 5), ("barrett", 4, 3), ("leap", 16, 4)])
+@pytest.mark.parametrize("name,dof,fingers",
+                         [("allegro", 16, 4), ("shadow", 22, 5), ("barrett", 4, 3), ("leap", 16, 4)])
 def test_graph_structure(name, dof, fingers):
     hand = load_hand(name)
     g = hand.graph

@@ -21,7 +21,7 @@ TOY_URDF = """<?xml version="1.0"?>
   <joint name="jb1" type="revolute"><parent link="palm"/><child link="b1"/><origin xyz="-0.03 0 0.01"/><axis xyz="0 -1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
   <joint name="jb2" type="revolute"><parent link="b1"/><child link="b2"/><origin xyz="0 0 0.04"/><axis xyz="0 -1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/>{mimic}</joint>
 </robot>
-"""
+"""  # noqa: E501
 
 
 
@@ -102,13 +102,23 @@ def test_check_counts_mimic(capsys, tmp_path):
 
 
 BAD_URDFS = {
-    "malformed": (TOY_URDF.format(mimic="").replace("</link>\n  <link name=\"a2\">", "\n  <link name=\"a2\">", 1), ["hand.urdf:", "malformed XML"]),
-    "missing_mesh": (TOY_URDF.format(mimic="").replace('<box size="0.08 0.08 0.02"/>', '<mesh filename="meshes/nothere.obj"/>'), ["hand.urdf:3", "mesh file not found", "nothere.obj"]),
-    "no_limits": (TOY_URDF.format(mimic="").replace('<limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>\n  <joint name="ja2"', '</joint>\n  <joint name="ja2"'), ["hand.urdf:8", "revolute joint 'ja1' has no <limit"]),
-    "cycle": (TOY_URDF.format(mimic="").replace('<parent link="palm"/><child link="a1"/>', '<parent link="a2"/><child link="a1"/>'), ["hand.urdf", "kinematic cycle"]),
-    "duplicate_link": (TOY_URDF.format(mimic="").replace('<link name="b2">', '<link name="b1">'), ["hand.urdf:7", "duplicate link name 'b1'"]),
-    "duplicate_joint": (TOY_URDF.format(mimic="").replace('name="jb2"', 'name="jb1"'), ["hand.urdf:11", "duplicate joint name 'jb1'"]),
-    "unknown_link": (TOY_URDF.format(mimic="").replace('<child link="b2"/>', '<child link="b3"/>'), ["hand.urdf:11", "child link 'b3' is not defined"]),
+    "malformed": (TOY_URDF.format(mimic="").replace("</link>\n  <link name=\"a2\">", "\n  <link name=\"a2\">", 1),
+                  ["hand.urdf:", "malformed XML"]),
+    "missing_mesh": (TOY_URDF.format(mimic="").replace('<box size="0.08 0.08 0.02"/>',
+                                                       '<mesh filename="meshes/nothere.obj"/>'),
+                     ["hand.urdf:3", "mesh file not found", "nothere.obj"]),
+    "no_limits": (TOY_URDF.format(mimic="").replace('<limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>\n'
+                                                    '  <joint name="ja2"', '</joint>\n  <joint name="ja2"'),
+                  ["hand.urdf:8", "revolute joint 'ja1' has no <limit"]),
+    "cycle": (TOY_URDF.format(mimic="").replace('<parent link="palm"/><child link="a1"/>',
+                                                '<parent link="a2"/><child link="a1"/>'),
+              ["hand.urdf", "kinematic cycle"]),
+    "duplicate_link": (TOY_URDF.format(mimic="").replace('<link name="b2">', '<link name="b1">'),
+                       ["hand.urdf:7", "duplicate link name 'b1'"]),
+    "duplicate_joint": (TOY_URDF.format(mimic="").replace('name="jb2"', 'name="jb1"'),
+                        ["hand.urdf:11", "duplicate joint name 'jb1'"]),
+    "unknown_link": (TOY_URDF.format(mimic="").replace('<child link="b2"/>', '<child link="b3"/>'),
+                     ["hand.urdf:11", "child link 'b3' is not defined"]),
 }
 
 

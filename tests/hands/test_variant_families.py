@@ -204,7 +204,8 @@ def test_finger_scaling_changes_only_that_finger(name):
     assert v.dof == b.dof and np.array_equal(v.upper, b.upper)
 
 
-@pytest.mark.parametrize("name", ["allegro_lock_f3", "allegro_lock_f4", "shadow_lock_f3", "leap_lock_f3", "barrett_lock_f3"])
+@pytest.mark.parametrize("name",
+                         ["allegro_lock_f3", "allegro_lock_f4", "shadow_lock_f3", "leap_lock_f3", "barrett_lock_f3"])
 def test_a_locked_finger_is_the_base_hand_at_its_open_values(name):
     p = parse_hand_name(name)
     b, v = registry.load_hand(p.base), registry.load_hand(name)
@@ -269,7 +270,8 @@ def test_wo_distal_removes_exactly_the_distal_link(name):
     for lk in v.link_names:
         np.testing.assert_allclose(Pv[lk], Pb[lk], atol=1e-9)
     i = [f.id for f in v.spec.fingers].index("F2")
-    np.testing.assert_allclose(v.fingertips(q).numpy()[:, i], Pb[distal_link][:, :3, 3], atol=1e-9)  # the tip is where the distal joint was
+    # the tip is where the distal joint was
+    np.testing.assert_allclose(v.fingertips(q).numpy()[:, i], Pb[distal_link][:, :3, 3], atol=1e-9)
     assert [f.tip_link for f in v.spec.fingers if f.id != "F2"] == [f.tip_link for f in b.spec.fingers if f.id != "F2"]
 
 
@@ -296,7 +298,8 @@ def test_hands_ablate_on_a_variant_names_the_result_by_the_grammar(capsys, tmp_p
 
 # ---- simulation ----------------------------------------------------------------------------
 def test_a_locked_joint_never_moves_in_sapien():
-    pytest.importorskip("sapien", reason="SAPIEN is not importable here: the simulator check of a locked joint needs it")
+    pytest.importorskip("sapien",
+                        reason="SAPIEN is not importable here: the simulator check of a locked joint needs it")
     from ggn_bench.sim.protocol import Protocol
     from ggn_bench.sim.sapien_eval import build_hand_articulation, new_scene, physics_urdf
 

@@ -46,7 +46,8 @@ def old_run(root: Path, sphere: str, *, hand_hash: str | None = None, hand_sourc
                    protocol_hash="p0", seed=0, grasps=3, hand_source=hand_source)
     run = open_run(root, meta)
     poses = [[0, 0, -(RADIUS + 0.001), 1, 0, 0, 0], [0, 0, -(RADIUS + 0.051), 1, 0, 0, 0], [math.nan] * 7]
-    rows = [{"run_id": run.run_id, "method": "heuristic", "hand": "allegro", "hand_hash": hand_hash or hand.spec.content_hash(),
+    rows = [{"run_id": run.run_id, "method": "heuristic", "hand": "allegro",
+             "hand_hash": hand_hash or hand.spec.content_hash(),
              "object": obj.name, "object_hash": obj.asset_hash, "protocol_hash": "p0", "seed": 0, "grasp_index": i,
              "palm_pose": pose, "q": hand.open_q.tolist() if i < 2 else [math.nan] * hand.dof,
              "seconds_per_grasp": 0.01, "success": i == 0, "final_displacement_m": 0.0, "squeeze_displacement_m": 0.0,
@@ -119,8 +120,8 @@ def test_a_missing_hand_source_is_one_line_naming_meta_json(tmp_path, sphere, ca
 def test_new_runs_store_the_metrics_and_the_command_gives_the_same_values(tmp_path, sphere, capsys):
     base = dict(method="heuristic", hands=("allegro",), objects=(sphere,), grasps=2)
     with_m = read_chunks(run_benchmark(RunConfig(**base, out=tmp_path / "a")).run_dir)
-    code, _, err = cli(capsys, "run", "--method", "heuristic", "--hand", "allegro", "--objects", sphere, "--grasps", "2",
-                       "--out", str(tmp_path / "b"), "--no-grasp-metrics")
+    code, _, err = cli(capsys, "run", "--method", "heuristic", "--hand", "allegro", "--objects", sphere,
+                       "--grasps", "2", "--out", str(tmp_path / "b"), "--no-grasp-metrics")
     assert code == 0, err
     without = find_runs([tmp_path / "b"])[0]
     assert with_m["metrics_version"].eq(1).all() and read_chunks(without)["metrics_version"].isna().all()
@@ -128,7 +129,8 @@ def test_new_runs_store_the_metrics_and_the_command_gives_the_same_values(tmp_pa
     assert cli(capsys, "metrics", str(without))[0] == 0
     later = read_chunks(find_runs([tmp_path / "b"])[0])
     for col in METRIC_COLUMNS:
-        assert np.allclose(later[col].astype(float), with_m[col].astype(float), rtol=1e-6, atol=1e-9, equal_nan=True), col
+        assert np.allclose(later[col].astype(float), with_m[col].astype(float), rtol=1e-6, atol=1e-9,
+                           equal_nan=True), col
 
 
 def test_the_metric_columns_are_the_records_fields():

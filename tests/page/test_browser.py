@@ -54,8 +54,8 @@ def test_the_3d_viewer_draws_the_hand(driver, built_page) -> None:
                                canvases[0])
     assert gl is not None, "the viewer's canvas is not a WebGL canvas"
     shot = np.asarray(chromium.screenshot(driver), dtype=np.int16)
-    r = driver.execute_script("const b = arguments[0].getBoundingClientRect(); return [b.left, b.top, b.width, b.height]",
-                              viewer)
+    r = driver.execute_script("const b = arguments[0].getBoundingClientRect(); "
+                              "return [b.left, b.top, b.width, b.height]", viewer)
     x, y, w, h = (int(round(v)) for v in r)
     crop = shot[max(y, 0):y + h, max(x, 0):x + w]
     assert crop.size and crop.std() > 10  # not blank

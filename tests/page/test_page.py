@@ -66,7 +66,8 @@ def test_every_report_table_is_on_the_page_with_rate_cells_coloured(built_page, 
     assert all(t.title in page.h3 for t in tables)
     assert len(page.all("table")) >= len(tables) + 2  # + runs and packages
     # heuristic on barrett over the three objects: 10 + 8 + 10 of 30 (results/reference)
-    cell = re.search(r'<td class="rate" style="background:([^"]+)" title="([^"]+)">93.33 \(28/30\)</td>', built_page.text)
+    cell = re.search(r'<td class="rate" style="background:([^"]+)" title="([^"]+)">93.33 \(28/30\)</td>',
+                     built_page.text)
     assert cell is not None
     assert cell.group(1) == "hsl(112,60%,80%)" and cell.group(2) == "95% Wilson interval 78.7-98.2 % (28 of 30 trials)"
     assert 'style="background:hsl(0,60%,80%)"' in built_page.text  # graspgraphnet on barrett: 0/10 sphere
@@ -107,7 +108,8 @@ def test_nothing_is_fetched_from_elsewhere(built_page, page) -> None:
 def test_viewers_show_two_methods_side_by_side_under_the_cap(built_page, page) -> None:
     viewers = page.all("div", **{"class": "viewer"})
     assert len(viewers) == built_page.request.max_3d == built_page.summary.viewers
-    specs = [json.loads(re.search(rf'id="{v["data-spec"]}">(.*?)</script>', built_page.text).group(1).replace("<\\/", "</"))
+    specs = [json.loads(re.search(rf'id="{v["data-spec"]}">(.*?)</script>', built_page.text).group(1)
+                        .replace("<\\/", "</"))
              for v in viewers]
     for spec in specs:
         obj, hand = spec["data"]
@@ -157,7 +159,8 @@ def test_grasp_metrics_are_on_the_page_with_their_auc_table_and_roc_plot(referen
     assert "How well each grasp metric predicts success: ROC curves" in text, "the ROC figure with its caption"
     plain, plain_summary = build_page(*reference_subset[:2], PageRequest(runs, tmp_path / "p.html", max_3d=0, renders=0,
                                                                          max_rendered=0))
-    assert "ROC AUC" not in plain and plain_summary.plots == summary.plots - 1, "runs without metrics: no metric sections"
+    assert "ROC AUC" not in plain and plain_summary.plots == summary.plots - 1, (
+        "runs without metrics: no metric sections")
 
 
 def test_report_command_writes_the_page_from_runs_found_deeper(tmp_path: Path, capsys) -> None:
@@ -209,8 +212,10 @@ def test_viewer_choice_prefers_pairs_both_methods_ran_spread_over_hands() -> Non
 
 def test_failure_reasons_in_the_protocol_terms() -> None:
     base = {"failure": None, "contact_links": 3, "final_displacement_m": 0.05}
-    assert failure_reason(pd.Series(base), 0.02) == "the object moved more than the threshold (2 cm) under the perturbation"
-    assert failure_reason(pd.Series({**base, "contact_links": 0}), 0.02) == "no hand link touches the object after the squeeze"
+    assert (failure_reason(pd.Series(base), 0.02)
+            == "the object moved more than the threshold (2 cm) under the perturbation")
+    assert (failure_reason(pd.Series({**base, "contact_links": 0}), 0.02)
+            == "no hand link touches the object after the squeeze")
     assert failure_reason(pd.Series({**base, "failure": "generator raised X\ntrace"}), 0.02) == "generator raised X"
 
 

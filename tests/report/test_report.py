@@ -223,7 +223,8 @@ def test_methods_are_compared_pairwise_the_one_ahead_first(tmp_path: Path) -> No
     assert t.columns == ["Comparison", "allegro", "shadow", "Avg", "Verdict", "Trials"]
     (row,) = t.rows
     # beta is ahead: 8 more allegro successes in 50 trials (+16 points), shadow level
-    assert row[0] == "beta [default options] - alpha" and row[1].startswith("+16.00 [") and row[2] == "+0.00 [+0.0, +0.0]"
+    assert (row[0] == "beta [default options] - alpha" and row[1].startswith("+16.00 [")
+            and row[2] == "+0.00 [+0.0, +0.0]")
     assert row[3].startswith("+8.00 [") and row[4:] == ["higher", "100"]
 
 

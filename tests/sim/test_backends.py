@@ -53,6 +53,7 @@ def test_evaluators_are_built_only_by_the_factory():
         if path.parent.name == "sim":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("GraspEvaluator", "ManiSkillEvaluator"):
+            if (isinstance(node, ast.Call)
+                    and getattr(node.func, "id", None) in ("GraspEvaluator", "ManiSkillEvaluator")):
                 builders.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}")
     assert builders == []

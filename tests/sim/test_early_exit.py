@@ -105,7 +105,8 @@ def test_a_rule_never_decides_while_the_object_is_in_reach_or_might_end_within_t
     after_squeeze = np.array([0.2, 0.0, 0.0])
     squeeze_end = p.squeeze_steps * p.substeps
     # in reach now
-    assert rule.check(squeeze_end, np.array([0.12, 0.0, 0.0]), np.zeros(3), np.eye(3), np.zeros(3), after_squeeze) is None
+    assert rule.check(squeeze_end, np.array([0.12, 0.0, 0.0]), np.zeros(3), np.eye(3), np.zeros(3),
+                      after_squeeze) is None
     # out of reach and at rest: the pushes carry it 1.5 m on each axis, so it fails for certain
     rule.next_full = 0
     d = rule.check(squeeze_end, after_squeeze, np.zeros(3), np.eye(3), np.zeros(3), after_squeeze)
@@ -187,7 +188,8 @@ def test_a_fixed_set_of_method_grasps_ends_as_in_full():
         for obj_name in ("proc40/cube_medium", "proc40/mug"):
             obj = load_object(obj_name)
             vols = np.array([p.volume for p in obj.convex_parts])
-            c = np.linalg.norm((vols[:, None] * np.array([p.center_mass for p in obj.convex_parts])).sum(0) / vols.sum())
+            c = np.linalg.norm((vols[:, None] * np.array([p.center_mass for p in obj.convex_parts])).sum(0)
+                               / vols.sum())
             rows = pair_trials(method, "allegro", obj_name, 6, 0)[1:]
             assert [r["success_full"] for r in rows] == [r["success_exit"] for r in rows]
             for r in rows:

@@ -36,7 +36,7 @@ def toy_hand(tmp_path: Path, *, effort: str = "1", a1_inertial: str = "", a1_col
   <joint name="jb1" type="revolute"><parent link="palm"/><child link="b1"/><origin xyz="-0.03 0 0.01"/><axis xyz="0 -1 0"/>{lim}</joint>
   <joint name="jb2" type="revolute"><parent link="b1"/><child link="b2"/><origin xyz="0 0 0.04"/><axis xyz="0 -1 0"/>{lim}</joint>
 </robot>
-"""
+"""  # noqa: E501
     (tmp_path / "hand.urdf").write_text(urdf)
     (tmp_path / "spec.yaml").write_text(
         "name: toy\nurdf: hand.urdf\nfingers:\n"

@@ -69,7 +69,8 @@ def test_agrees_with_the_sapien_evaluator_on_a_small_reference_set():
             a = GraspEvaluator(hand, obj, Protocol(early_exit=False)).run(q, roots)  # the physics alone
             b = ManiSkillEvaluator(hand, obj).run(q, roots)
             trials += [PairedTrial("heuristic", hand_name, obj.name, i, x.success, x.final_displacement_m,
-                                   y.success, y.final_displacement_m) for i, (x, y) in enumerate(zip(a, b, strict=True))]
+                                   y.success, y.final_displacement_m)
+                       for i, (x, y) in enumerate(zip(a, b, strict=True))]
             assert all(r.failure is None for r in b)
             held += [x.final_displacement_m == y.final_displacement_m for x, y in zip(a, b, strict=True)
                      if max(x.final_displacement_m, y.final_displacement_m) < ESCAPE_M]

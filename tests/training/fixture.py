@@ -34,7 +34,8 @@ def written_grasps(hand, obj, n: int = 4) -> pd.DataFrame:
         T = np.eye(4)
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, -z * reach
         rows.append((T, hand.lower + (0.3 + 0.1 * i) * (hand.upper - hand.lower)))
-    return pd.DataFrame({"hand": hand.name, "object": obj.name, "palm_pose": list(matrix_to_pose(np.stack([r[0] for r in rows]))),
+    return pd.DataFrame({"hand": hand.name, "object": obj.name,
+                         "palm_pose": list(matrix_to_pose(np.stack([r[0] for r in rows]))),
                          "q": [r[1] for r in rows]})
 
 

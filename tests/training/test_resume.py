@@ -60,7 +60,8 @@ def test_resume_is_refused_for_other_data_settings_or_method(tmp_path) -> None:
         trainer("dro_grasp", state, seed=1).resume()
     with pytest.raises(GGNError, match=r"last\.pt: was trained with other settings \(val_objects=1\)"):
         trainer("dro_grasp", state, val_objects=0).resume()
-    with pytest.raises(GGNError, match=r"not a TRO-Grasp project checkpoint .*'dro-grasp-checkpoint' \(another method's\)"):
+    with pytest.raises(GGNError, match=r"not a TRO-Grasp project checkpoint "
+                                       r".*'dro-grasp-checkpoint' \(another method's\)"):
         trainer("tro_grasp", state).resume()
     with pytest.raises(GGNError, match=r"not a GraspGraphNet checkpoint .*'dro-grasp-checkpoint' \(another method's\)"):
         trainer("graspgraphnet", state).run()
