@@ -330,6 +330,8 @@ def _run_grid(cfg: RunConfig, generator, run: Run, emit) -> RunSummary:
     for tmp in run.removed_temporaries:
         emit({"event": "warning", "message": f"{tmp}: removed a partial file left by a killed run"})
     todo = [(h, o) for h, o in pairs if not run.has_chunk(h, o)]
+    for hand_name in dict.fromkeys(h for h, _ in todo):  # a hand the method refuses: said before any work
+        getattr(generator, "check_hand", lambda hand: None)(load_hand(hand_name, cfg.hand_source))
     summary = RunSummary(run.path, len(pairs), len(pairs) - len(todo))
     emit({"event": "start", "run_dir": str(run.path), "pairs": len(pairs), "todo": len(todo), "grasps": cfg.grasps})
 

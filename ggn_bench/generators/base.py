@@ -34,6 +34,8 @@ class Generator(Protocol):
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None: ...
 
+    # optional (GeneratorBase has it): check_hand(hand) raises a GGNError for a hand it refuses
+
     def generate(self, hand: HandModel, obj: GraspObject, n: int, seed: int) -> GraspBatch: ...
 
 
@@ -44,6 +46,12 @@ class GeneratorBase:
     version = "0"
 
     def prepare(self, hand: HandModel, obj: GraspObject) -> None:
+        return None
+
+    def check_hand(self, hand: HandModel) -> None:
+        """Raise a GGNError naming the hand when this method cannot grasp with it. The runner asks
+        for every hand of a grid before any work, so a refused hand stops a run at its start, not
+        after the pairs before it."""
         return None
 
 

@@ -108,6 +108,9 @@ class GraspGraphNetGenerator(LearnedGenerator):
                 return hg, self.model.hand_context(hg)
         return self.cached("hand", hand_key(hand), make)
 
+    def check_hand(self, hand: HandModel) -> None:
+        check_hand(self.info, hand, self.allow_unseen)
+
     def _object(self, obj: GraspObject):
         return self.cached("object", object_key(obj), lambda: (
             object_batch([obj], self._hier, self.model.cfg.translation_scale),

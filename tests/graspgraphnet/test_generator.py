@@ -152,3 +152,18 @@ def test_option_defaults_are_read_off_the_generator():
     assert defaults["refine"] is False and defaults["checkpoint"] is None
     assert "standoff" in defaults and "no_such_option" not in defaults
     assert option_defaults("no_such_method") == {}
+
+
+def test_a_refused_hand_stops_a_run_before_any_pair_is_written(tiny_checkpoint, tmp_path):
+    """The checkpoint knows barrett and allegro: a grid over barrett and shadow stops at its start
+    naming shadow, with nothing simulated, instead of after barrett's pairs."""
+    import trimesh
+
+    from ggn_bench.bench.run import RunConfig, run_benchmark
+    mesh = tmp_path / "box.stl"
+    trimesh.creation.box((0.05, 0.05, 0.05)).export(mesh)
+    cfg = RunConfig(method="graspgraphnet", hands=("barrett", "shadow"), objects=(str(mesh),), grasps=2,
+                    out=tmp_path / "results", options={"checkpoint": str(tiny_checkpoint)})
+    with pytest.raises(GGNError, match=r"'shadow' is neither one of them"):
+        run_benchmark(cfg)
+    assert not list((tmp_path / "results").rglob("*.parquet"))
