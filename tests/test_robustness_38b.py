@@ -398,10 +398,10 @@ def test_the_open_shell_rule():
 
 # ---- cause 7: the page's cost in the number of runs -----------------------------------------------------
 def _bench_script():
-    """scripts/bench_report_scale.py as a module (scripts/ is no package)."""
+    """scripts/measurements/bench_report_scale.py as a module (scripts/ is no package)."""
     if "bench_report_scale" not in sys.modules:
         spec = importlib.util.spec_from_file_location("bench_report_scale",
-                                                      REPO_DIR / "scripts" / "bench_report_scale.py")
+                                                      REPO_DIR / "scripts" / "measurements" / "bench_report_scale.py")
         module = importlib.util.module_from_spec(spec)
         sys.modules[spec.name] = module  # its dataclass looks its module up there
         spec.loader.exec_module(module)

@@ -2,7 +2,7 @@
 # Issue 20, first look at a v3 checkpoint against the shipped v2 one, at 10 grasps per pair:
 #   1. fitting: 10 cmap-train objects the v3 run trained on (none of its 8 held-out objects);
 #   2. bench40 on the three base hands, with heuristic beside them.
-# Usage: scripts/ggn_v3_first_look.sh CHECKPOINT [RUNS] [REPORTS]   (needs GGN_GSO_DIR and GGN_CMAP_DIR)
+# Usage: scripts/measurements/ggn_v3_first_look.sh CHECKPOINT [RUNS] [REPORTS]   (needs GGN_GSO_DIR and GGN_CMAP_DIR)
 # The runs go to RUNS (not committed), the Markdown reports to REPORTS.
 set -euo pipefail
 CKPT="$1"; OUT="${2:-runs/v3-first-look}"; REPORTS="${3:-results/graspgraphnet-report/v3-first-look}"

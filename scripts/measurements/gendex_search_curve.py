@@ -48,7 +48,7 @@ from ggn_bench.hands import load_hand
 from ggn_bench.objects import load_object
 from ggn_bench.sim.sapien_eval import GraspEvaluator
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DATASET = ROOT / "datasets" / "v3"
 HANDS = ("allegro", "barrett", "shadow")
 OBJECTS = ("cmap/contactdb+cube_medium", "cmap/contactdb+light_bulb", "cmap/contactdb+mouse", "cmap/ycb+mustard_bottle")
