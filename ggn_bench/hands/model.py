@@ -101,6 +101,12 @@ class HandModel:
         self.graph = self._build_graph()
         self._const_cache: dict[tuple[torch.dtype, torch.device], _HandTensors] = {}
 
+    @property
+    def urdf_tree(self):
+        """The hand's URDF as parsed and checked once at load (``hands.urdf.URDFTree``): what the
+        simulator's loaders read instead of parsing the file again. Read it, never change it."""
+        return self._tree
+
     # ---- construction helpers -----------------------------------------------------------
     def _load_yourdfpy(self):
         import yourdfpy

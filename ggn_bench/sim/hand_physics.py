@@ -23,7 +23,7 @@ from ggn_bench import paths
 from ggn_bench.errors import HandError
 from ggn_bench.fileio import atomic_write
 from ggn_bench.hands.model import HandModel
-from ggn_bench.hands.urdf import read_urdf_tree, rewrite_urdf
+from ggn_bench.hands.urdf import URDFTree, read_urdf_tree, rewrite_urdf
 from ggn_bench.sim.protocol import INERTIA_POLICIES, ROOT_MODES, Protocol
 
 # a link with no collision shape and no usable inertial still needs a mass (PhysX refuses 0)
@@ -63,9 +63,10 @@ def inertia_problem(inertial: etree._Element | None) -> str | None:
     return None
 
 
-def inertia_problems(urdf: Path) -> list[InertiaProblem]:
-    """Every link of ``urdf`` whose inertial is not physical."""
-    tree = read_urdf_tree(urdf, check_meshes=False)
+def inertia_problems(urdf: Path | URDFTree) -> list[InertiaProblem]:
+    """Every link of ``urdf`` (a file, or a hand's tree as parsed at load) whose inertial is not
+    physical."""
+    tree = urdf if isinstance(urdf, URDFTree) else read_urdf_tree(urdf, check_meshes=False)
     out = []
     for link in tree.xml.getroot().findall("link"):
         why = inertia_problem(link.find("inertial"))
@@ -155,7 +156,7 @@ def drive_force_limits(hand: HandModel, protocol: Protocol) -> dict[str, float]:
     """Force limit (N m, or N for prismatic joints) of each joint's drive, by the protocol:
     ``drive_force_limit`` for all when set, else the URDF effort, with ``zero_effort_nm`` for
     an effort that is 0 or missing."""
-    tree = read_urdf_tree(hand.urdf_path, check_meshes=False)
+    tree = hand.urdf_tree  # parsed once with the hand, not again per evaluator
     out = {name: UNLIMITED for name, _, _ in VIRTUAL_JOINTS} if protocol.root == "virtual_joints" else {}
     for name, el in tree.joints.items():
         if protocol.drive_force_limit is not None:

@@ -120,7 +120,7 @@ class GraspEvaluator:
             try:
                 self._hand_builder = hand_articulation_builder(scene, self._urdf, p)
             except (AssertionError, RuntimeError, ValueError) as exc:  # SAPIEN's loader asserts
-                bad = inertia_problems(self.hand.urdf_path)
+                bad = inertia_problems(self.hand.urdf_tree)
                 links = f" (links whose inertia no rigid body has: {', '.join(b.link for b in bad)})" if bad else ""
                 raise SimulatorError(f"hand '{self.hand.name}' ({self.hand.urdf_path}): SAPIEN refused its URDF: "
                                      f"{exc or type(exc).__name__}{links}") from None

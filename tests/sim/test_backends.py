@@ -57,3 +57,23 @@ def test_evaluators_are_built_only_by_the_factory():
                     and getattr(node.func, "id", None) in ("GraspEvaluator", "ManiSkillEvaluator")):
                 builders.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}")
     assert builders == []
+
+
+def test_an_evaluator_reads_the_hands_urdf_as_parsed_at_load(monkeypatch):
+    """Building an evaluator for a loaded hand parses no URDF again (the physics copy is cached
+    on disk by content; the drive limits and inertia checks read the hand's own tree)."""
+    from types import SimpleNamespace
+
+    from ggn_bench.hands import load_hand
+    from ggn_bench.sim import hand_physics
+    from ggn_bench.sim.protocol import Protocol
+
+    hand = load_hand("allegro")
+    obj = SimpleNamespace(name="box", convex_parts=[trimesh.creation.box((0.05, 0.05, 0.05))])
+    make_evaluator("sapien", hand, obj, Protocol())  # warms the physics copy's cache
+
+    def parse(*args, **kwargs):
+        raise AssertionError(f"parsed again: {args}")
+    monkeypatch.setattr(hand_physics, "read_urdf_tree", parse)
+    make_evaluator("sapien", hand, obj, Protocol())
+    assert hand_physics.inertia_problems(hand.urdf_tree) == []
