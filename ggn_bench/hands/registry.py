@@ -107,18 +107,21 @@ def hand_names(group: str = "all") -> list[str]:
     """Expand a group (``base``, ``ablations``, ``user``, ``all``; ``variants`` or one family:
     ``scaled``, ``finger-scaled``, ``distal``, ``locked``, ``two-finger``) or a comma list into
     hand names. ``all`` is base, user and ablation hands, as it has always been; the families
-    are asked for by name. Groups leave out user hands whose spec cannot be read (with a
+    are asked for by name. A comma list may mix names and groups (``base,variants``), each
+    hand once, in the order given. Groups leave out user hands whose spec cannot be read (with a
     warning naming the file); a hand named explicitly is checked and its error raised."""
+    if "," in group:
+        items = [n.strip() for n in group.split(",") if n.strip()]
+        return list(dict.fromkeys(h for item in items for h in hand_names(item)))
+    group = group.strip()
     kinds = {"all": ("base", "user", "ablation"), "base": ("base",), "ablations": ("ablation",), "user": ("user",)}
     if group in kinds:
         return [e.name for e in registered_hands() if e.error is None and e.kind in kinds[group]]
     if group in GROUPS:  # variants, or one family
         return [e.name for e in registered_hands(families=True)
                 if e.error is None and e.kind == "variant" and group in ("variants", e.family)]
-    names = [n.strip() for n in group.split(",") if n.strip()]
-    for n in names:
-        get_spec(n)  # raises a clear error for unknown names
-    return names
+    get_spec(group)  # raises a clear error for an unknown name
+    return [group]
 
 
 def _load_named_spec(name: str, hand_source: Path | None) -> HandSpec:

@@ -406,3 +406,13 @@ def test_hands_check_passes_for_every_family_member(capsys, name):
     code, out, err = cli(capsys, "hands", "check", str(spec.spec_path))
     assert code == 0, err
     assert f"{registry.load_hand(name).dof} actuated DoF" in " ".join(out.split())
+
+
+def test_a_comma_list_mixes_names_and_groups_each_hand_once():
+    from ggn_bench.hands import hand_names
+
+    names = hand_names("allegro, shadow,variants,allegro_s1.2")
+    assert names[:2] == ["allegro", "shadow"] and len(names) == len(set(names)) == 2 + 18
+    assert names.index("allegro_s1.2") > 1, "a hand given twice keeps its first place"
+    with pytest.raises(HandError, match="unknown hand 'alegro'"):
+        hand_names("base,alegro")
