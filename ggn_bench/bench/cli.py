@@ -58,9 +58,53 @@ def _minutes(seconds: float) -> str:
     return f"{int(seconds // 3600)}h{int(seconds % 3600 // 60):02d}m" if seconds >= 3600 else f"{seconds / 60:.1f}m"
 
 
+class RunProgress:
+    """The progress of ``run``: a bar on a terminal, one line per few pairs elsewhere (logs), the
+    run's warnings and its start line; called with each event of the runner."""
+
+    def __init__(self, method: str) -> None:
+        self.method = method
+        self.state = {"trials": 0, "succ": 0, "pairs": 0, "todo": 0}
+        self.lines = None if console.is_terminal else ProgressLines()
+        columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("trials"), TextColumn("{task.fields[rate]:.1f}/s"),
+                   TextColumn("success {task.fields[success]}"), TimeElapsedColumn(), TimeRemainingColumn())
+        self.bar = Progress(*columns, console=console, transient=False)
+
+    def __enter__(self) -> RunProgress:
+        self.bar.__enter__()
+        self.task = self.bar.add_task(self.method, total=None, rate=0.0, success="-")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.bar.__exit__(*exc)
+
+    def __call__(self, ev: dict) -> None:
+        state, bar, task = self.state, self.bar, self.task
+        if ev["event"] == "warning":
+            console.print(f"[yellow]warning:[/] {escape(ev['message'])}", soft_wrap=True)
+        elif ev["event"] == "start":
+            done = ev["pairs"] - ev["todo"]
+            console.print(f"run {ev['run_dir']}: {ev['pairs']} (hand, object) pairs, {done} already done")
+            bar.update(task, total=ev["todo"] * ev["grasps"])
+            state["todo"] = ev["todo"]
+        elif ev["event"] == "chunk":
+            state["trials"] += ev["trials"]
+            state["succ"] += ev["successes"]
+            state["pairs"] += 1
+            elapsed = bar.tasks[0].elapsed or 1e-9
+            line = self.lines and self.lines(state["pairs"], state["todo"], state["trials"], state["succ"], elapsed)
+            if line:
+                console.print(line)
+            bar.update(task, advance=ev["trials"], rate=state["trials"] / elapsed,
+                       success=f"{100.0 * state['succ'] / state['trials']:.1f}%",
+                       description=f"{self.method} {ev['hand']} {ev['object']}")
+
+
 def run_command(
     method: Annotated[str, typer.Option("--method", "-m", help="Generator name (see `ggn-bench methods`).")],
-    hand: Annotated[str, typer.Option("--hand", help="Hand name, comma list, 'base', 'ablations' or 'all'.")] = "base",
+    hand: Annotated[str, typer.Option("--hand", help=(
+        "Hand name, group (base, ablations, all, variants, a family) or comma list."))] = "base",
     objects: Annotated[str, typer.Option("--objects", help=(
         "Object set (proc40, bench40, ...), comma list or mesh path."))] = "proc40",
     grasps: Annotated[int, number_option("--grasps", "-n", range=COUNT, help="Grasps per (hand, object).")] = 100,
@@ -85,8 +129,12 @@ def run_command(
     sim_backend: Annotated[str, typer.Option("--sim-backend", help=(
         "Simulator: 'sapien' (SAPIEN 3 CPU) or 'maniskill' "
         "(ManiSkill3; pip install -e '.[gpu]'; docs/maniskill.md)."))] = "sapien",
-    early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help="Stop a trial once its failure is certain (the same outcome as the full simulation; docs/reproducibility.md); --no-early-exit simulates every step.")] = True,  # noqa: E501
-    grasp_metrics: Annotated[bool, typer.Option("--grasp-metrics/--no-grasp-metrics", help="Compute each grasp's quality metrics (Q1, force closure, contacts; docs/metrics.md) in the workers; --no-grasp-metrics leaves them for `ggn-bench metrics RUN`. Not part of the run's identity.")] = True,  # noqa: E501
+    early_exit: Annotated[bool, typer.Option("--early-exit/--no-early-exit", help=(
+        "Stop a trial once its failure is certain (the same outcome as the full simulation; "
+        "docs/reproducibility.md); --no-early-exit simulates every step."))] = True,
+    grasp_metrics: Annotated[bool, typer.Option("--grasp-metrics/--no-grasp-metrics", help=(
+        "Compute each grasp's quality metrics (Q1, force closure, contacts; docs/metrics.md) in the workers; "
+        "--no-grasp-metrics leaves them for `ggn-bench metrics RUN`. Not part of the run's identity."))] = True,
 ) -> None:
     """Generate grasps with METHOD and test each in the physics protocol; resumable."""
     from ggn_bench.generators.registry import create_generator
@@ -102,34 +150,7 @@ def run_command(
     )
     cfg.validate()  # before the progress bar opens, so that an error is one clean line
     generator = create_generator(cfg.method, **cfg.options)
-    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("trials"), TextColumn("{task.fields[rate]:.1f}/s"),
-               TextColumn("success {task.fields[success]}"), TimeElapsedColumn(), TimeRemainingColumn())
-    state = {"trials": 0, "succ": 0, "pairs": 0, "todo": 0}
-    lines = None if console.is_terminal else ProgressLines()
-    with Progress(*columns, console=console, transient=False) as bar:
-        task = bar.add_task(method, total=None, rate=0.0, success="-")
-
-        def on_event(ev: dict) -> None:
-            if ev["event"] == "warning":
-                console.print(f"[yellow]warning:[/] {escape(ev['message'])}", soft_wrap=True)
-            elif ev["event"] == "start":
-                done = ev["pairs"] - ev["todo"]
-                console.print(f"run {ev['run_dir']}: {ev['pairs']} (hand, object) pairs, {done} already done")
-                bar.update(task, total=ev["todo"] * ev["grasps"])
-                state["todo"] = ev["todo"]
-            elif ev["event"] == "chunk":
-                state["trials"] += ev["trials"]
-                state["succ"] += ev["successes"]
-                state["pairs"] += 1
-                elapsed = bar.tasks[0].elapsed or 1e-9
-                line = lines and lines(state["pairs"], state["todo"], state["trials"], state["succ"], elapsed)
-                if line:
-                    console.print(line)
-                bar.update(task, advance=ev["trials"], rate=state["trials"] / elapsed,
-                           success=f"{100.0 * state['succ'] / state['trials']:.1f}%",
-                           description=f"{method} {ev['hand']} {ev['object']}")
-
+    with RunProgress(method) as on_event:
         summary = run_benchmark(cfg, progress=on_event, generator=generator)
     if summary.interrupted:
         console.print(f"[yellow]interrupted[/]: {summary.pairs_written} pairs saved; rerun the same command to resume")
