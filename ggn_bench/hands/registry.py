@@ -114,6 +114,8 @@ def hand_names(group: str = "all") -> list[str]:
         items = [n.strip() for n in group.split(",") if n.strip()]
         return list(dict.fromkeys(h for item in items for h in hand_names(item)))
     group = group.strip()
+    if not group:
+        return []  # the caller says what an empty selection means (``run``: an error naming --hand)
     kinds = {"all": ("base", "user", "ablation"), "base": ("base",), "ablations": ("ablation",), "user": ("user",)}
     if group in kinds:
         return [e.name for e in registered_hands() if e.error is None and e.kind in kinds[group]]
