@@ -80,7 +80,8 @@ class RunConfig:
             raise GGNError("--sim-backend maniskill needs ManiSkill3, which is not installed: "
                            "pip install -e \".[gpu]\" (docs/maniskill.md)")
         if not self.hands:
-            raise GGNError("--hand names no hand: give a hand name, a group ('base', 'ablations', 'all', 'variants') or a comma list")
+            raise GGNError("--hand names no hand: give a hand name, a group ('base', 'ablations', 'all', "
+                           "'variants') or a comma list")
         if not self.objects:
             raise GGNError("--objects names no object: give an object set (proc40, bench40, ...), a comma list "
                            "or a mesh path")
