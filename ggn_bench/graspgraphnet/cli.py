@@ -43,6 +43,9 @@ def train_command(
     objects_per_batch: Annotated[int, number_option("--objects-per-batch", range=COUNT)] = DEFAULTS.objects_per_batch,
     grasps_per_object: Annotated[int, number_option("--grasps-per-object", range=COUNT)] = DEFAULTS.grasps_per_object,
     lr: Annotated[float, number_option("--lr", range=POSITIVE, help="Peak learning rate.")] = DEFAULTS.lr,
+    lambda_q: Annotated[float, number_option("--lambda-q", range=POSITIVE, help=(
+        "Weight of the joint velocities' MSE against the palm's (the paper's lambda; below 1 the palm "
+        "gets more of the fit)."))] = DEFAULTS.lambda_q,
     bf16: Annotated[bool, typer.Option("--bf16", help="bf16 autocast (FK and geometry stay fp32).")] = DEFAULTS.bf16,
     device: Annotated[str, typer.Option("--device", help=(
         "auto (CUDA when available), cpu, cuda, ..."))] = DEFAULTS.device,
@@ -74,7 +77,7 @@ def train_command(
     cfg = TrainConfig.from_cli(
         **opts.settings, no_cross_attention=no_cross_attention, no_world_edges=no_world_edges,
         direct_regression=direct_regression, objects_per_batch=objects_per_batch,
-        grasps_per_object=grasps_per_object, lr=lr, bf16=bf16, device=device, cone_deg=cone_deg,
+        grasps_per_object=grasps_per_object, lr=lr, lambda_q=lambda_q, bf16=bf16, device=device, cone_deg=cone_deg,
         rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, start_joint_spread=start_joint_spread,
         joint_cost=joint_cost, t0_fraction=t0_fraction, rollout_repair=rollout_repair)
     train(cfg, opts.resume, ship)

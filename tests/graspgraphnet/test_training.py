@@ -351,13 +351,13 @@ def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
                       "--direct-regression", "--cone-deg", "180", "--val-objects", "1",
                       "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4",
                       "--state-dir", str(tmp_path / "state"), "--start-joint-spread", "0.3", "--joint-cost", "2",
-                      "--t0-fraction", "0.25", "--rollout-repair")
+                      "--t0-fraction", "0.25", "--rollout-repair", "--lambda-q", "0.3")
     assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
                               objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
                               device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
                               val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
                               rollout_steps=4, state_dir=str(tmp_path / "state"), start_joint_spread=0.3,
-                              joint_cost=2.0, t0_fraction=0.25, rollout_repair=True,
+                              joint_cost=2.0, t0_fraction=0.25, rollout_repair=True, lambda_q=0.3,
                               model=ModelConfig(cross_attention=False, world_edges=False, direct_regression=True))
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
     defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
