@@ -1,6 +1,7 @@
 """The training loop every learned method runs (:class:`Trainer`): steps, log windows, periodic
-and final checkpoints, the held-out loss and ``best.pt``, ``--max-minutes``, warm starts, and a
-resume that takes exactly the steps an uninterrupted run would.
+and final checkpoints, the held-out loss and ``best.pt``, ``--max-minutes``, a stop on SIGTERM or
+SIGINT that checkpoints first, warm starts, and a resume that takes exactly the steps an
+uninterrupted run would.
 
 A method subclasses it and supplies its model, batches, loss and validation through the hooks
 (``optimise``, ``validation_loss``, ``training_state`` / ``load_training_state``, and its
@@ -10,9 +11,12 @@ numpy, Python) in ``last.pt``, is done here once.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -37,6 +41,32 @@ from ggn_bench.training.rng import capture_rng, restore_rng
 from ggn_bench.training.state import LIMIT_REASON, Identity, RunPaths, refuse_resume
 
 Progress = Callable[[dict], None] | None
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+@contextlib.contextmanager
+def stop_requests() -> Iterator[list[int]]:
+    """While inside, SIGTERM and SIGINT do not kill the process: they are recorded (the list the
+    context yields), so the loop can end the step it is in, checkpoint and return. A second
+    signal stops at once, as without this. A background job (``nohup ... &``) ignores SIGINT
+    and a plain SIGTERM would kill it between checkpoints, losing up to ``checkpoint_every``
+    steps; with this, ``kill PID`` loses none. Outside the main thread nothing is installed."""
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+
+    def note(signum, frame) -> None:
+        if seen:
+            raise KeyboardInterrupt(f"second {signal.Signals(signum).name}: stopping without a checkpoint")
+        seen.append(signum)
+
+    old = {s: signal.signal(s, note) for s in STOP_SIGNALS}
+    try:
+        yield seen
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 @dataclass
@@ -215,18 +245,19 @@ class Trainer:
         end = self.total_steps if until is None else min(until, self.total_steps)
         window: list[dict[str, float]] = []
         last: dict[str, float] = {}
-        while self.step < end:
-            last = self.train_step()
-            window.append(last)
-            boundary = self.boundary()
-            if self.step % cfg.log_every == 0 or self.step == end or boundary:
-                self.log(window_record(self.step, window) | self.record_extra(), progress)
-                window = []
-            out_of_time = deadline is not None and time.perf_counter() > deadline
-            if self.step % cfg.checkpoint_every == 0 or self.step == end or out_of_time or boundary:
-                self.checkpoint(progress)
-            if out_of_time and self.step < end:
-                break
+        with stop_requests() as stop:
+            while self.step < end:
+                last = self.train_step()
+                window.append(last)
+                boundary = self.boundary()
+                stopping = bool(stop) or (deadline is not None and time.perf_counter() > deadline)
+                if self.step % cfg.log_every == 0 or self.step == end or boundary or (stopping and window):
+                    self.log(window_record(self.step, window) | self.record_extra(), progress)
+                    window = []
+                if self.step % cfg.checkpoint_every == 0 or self.step == end or stopping or boundary:
+                    self.checkpoint(progress)
+                if stopping and self.step < end:
+                    break
         if not self.paths.model.is_file():
             self.checkpoint(progress)
         return self.result(last, stopped=self.step < self.total_steps)

@@ -68,3 +68,42 @@ def test_resume_is_refused_for_other_data_settings_or_method(tmp_path) -> None:
     # what may differ between stretches: where, how long, how often
     again = trainer("dro_grasp", state, max_minutes=5.0, checkpoint_every=3, log_every=1, threads=1)
     assert again.resume() and again.step == 2
+
+
+def test_sigterm_checkpoints_the_step_it_is_in_and_the_run_continues_exactly(tmp_path) -> None:
+    """`kill PID` on a background run (which ignores SIGINT): it ends the step it is in, writes
+    last.pt there rather than at the last periodic checkpoint, and the next stretch ends where an
+    uninterrupted run does."""
+    import signal
+
+    settings = dict(log_every=1, checkpoint_every=100)
+    whole = trainer("dro_grasp", tmp_path / "whole", **settings)
+    whole.run()
+
+    def kill_after_step_1(rec: dict) -> None:
+        if rec.get("step") == 1 and "total" in rec:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    state = tmp_path / "state"
+    before = signal.getsignal(signal.SIGTERM)
+    res = trainer("dro_grasp", state, **settings).run(progress=kill_after_step_1)
+    assert signal.getsignal(signal.SIGTERM) is before  # handlers restored
+    assert res.stopped_early and res.step == 2
+    assert torch_load(state / "last.pt", "dro_grasp")["step"] == 2
+    assert [r["step"] for r in read_log(state / "log.jsonl") if "total" in r] == [1, 2]
+    assert stretch("dro_grasp", state, TOTAL_STEPS["dro_grasp"]) == f"from step 2 to step {TOTAL_STEPS['dro_grasp']}"
+    doc, ours = torch_load(state / "last.pt", "dro_grasp"), whole.model.state_dict()
+    for k, v in doc["model"].items():
+        assert torch.equal(v, ours[k].cpu()), k
+
+
+def test_a_second_stop_signal_stops_at_once() -> None:
+    import signal
+
+    from ggn_bench.training.loop import stop_requests
+
+    with stop_requests() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop == [signal.SIGTERM]
+        with pytest.raises(KeyboardInterrupt, match="second SIGINT"):
+            os.kill(os.getpid(), signal.SIGINT)
