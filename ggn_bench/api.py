@@ -10,8 +10,9 @@ Start a new method from ``baselines/_template/`` (its README says how).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ggn_bench.lazy import lazy_exports
 
 # name -> "module" or "module:attribute" (when the name here differs from the module's)
 _WHERE: dict[str, str] = {
@@ -33,7 +34,7 @@ _WHERE: dict[str, str] = {
     "SDFQuery": "ggn_bench.contact.sdf", "compute_sdf": "ggn_bench.contact.sdf", "load_sdf": "ggn_bench.contact.sdf",
     "ContactRefiner": "ggn_bench.contact.refine",
     "atomic_write": "ggn_bench.fileio", "file_sha256": "ggn_bench.fileio", "cache_dir": "ggn_bench.paths",
-    "GGNError": "ggn_bench.errors",
+    "GGNError": "ggn_bench.errors", "lazy_exports": "ggn_bench.lazy",
     "Range": "ggn_bench.ranges", "number_option": "ggn_bench.ranges", "COUNT": "ggn_bench.ranges",
     "STEPS": "ggn_bench.ranges", "FRACTION": "ggn_bench.ranges", "POSITIVE": "ggn_bench.ranges",
     # training data
@@ -53,22 +54,7 @@ _WHERE: dict[str, str] = {
     "weight_problems": "ggn_bench.training.checkpoint_io", "SHIP_LIMIT_BYTES": "ggn_bench.training.state",
 }
 
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    where = _WHERE.get(name)
-    if where is None:
-        raise AttributeError(f"module 'ggn_bench.api' has no attribute '{name}' (the method surface is "
-                             "ggn_bench.api.__all__)")
-    module, _, attr = where.partition(":")
-    value = getattr(importlib.import_module(module), attr or name)
-    globals()[name] = value  # once imported, a plain attribute
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _WHERE, hint=" (the method surface is ggn_bench.api.__all__)")
 
 
 if TYPE_CHECKING:  # for type checkers and editors; at run time the names load on first use

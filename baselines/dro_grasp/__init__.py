@@ -14,22 +14,12 @@ the ``ggn-bench train`` group) does not import torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ggn_bench.api import lazy_exports
 
-_EXPORTS = {
-    "DROConfig": "config", "cpu_budget": "config", "full": "config",
-    "infonce_loss": "losses", "pretrain_loss": "losses", "training_losses": "losses",
-    "DROGraspNet": "network", "build_model": "network", "count_parameters": "network",
-    "load_upstream_encoder_state_dict": "upstream", "load_upstream_state_dict": "upstream",
-    "DROGraspGenerator": "generator", "DROTrainer": "train", "DROTrainConfig": "config",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{module}"), name)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "DROConfig": ".config", "cpu_budget": ".config", "full": ".config",
+    "infonce_loss": ".losses", "pretrain_loss": ".losses", "training_losses": ".losses",
+    "DROGraspNet": ".network", "build_model": ".network", "count_parameters": ".network",
+    "load_upstream_encoder_state_dict": ".upstream", "load_upstream_state_dict": ".upstream",
+    "DROGraspGenerator": ".generator", "DROTrainer": ".train", "DROTrainConfig": ".config",
+})

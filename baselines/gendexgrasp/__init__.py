@@ -15,23 +15,13 @@ the ``ggn-bench train`` group) does not import torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ggn_bench.api import lazy_exports
 
-_EXPORTS = {
-    "GenDexConfig": "config", "cpu_budget": "config", "upstream": "config",
-    "PointNetCVAE": "network", "build_model": "network", "cvae_loss": "losses", "kld_weight": "losses",
-    "HandPoints": "contact_map", "contact_values": "contact_map", "particle_search": "search",
-    "load_upstream_state_dict": "upstream", "GenDexGraspGenerator": "generator", "GenDexTrainer": "train",
-    "GenDexTrainConfig": "config", "SearchConfig": "config", "fast_search": "config", "exact_search": "config",
-    "search_batch": "search",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{module}"), name)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "GenDexConfig": ".config", "cpu_budget": ".config", "upstream": ".config",
+    "PointNetCVAE": ".network", "build_model": ".network", "cvae_loss": ".losses", "kld_weight": ".losses",
+    "HandPoints": ".contact_map", "contact_values": ".contact_map", "particle_search": ".search",
+    "load_upstream_state_dict": ".upstream", "GenDexGraspGenerator": ".generator", "GenDexTrainer": ".train",
+    "GenDexTrainConfig": ".config", "SearchConfig": ".config", "fast_search": ".config", "exact_search": ".config",
+    "search_batch": ".search",
+})

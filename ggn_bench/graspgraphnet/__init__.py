@@ -9,17 +9,9 @@ Imports are lazy so that ``ggn-bench`` (which mounts ``graspgraphnet.cli``) star
 
 from __future__ import annotations
 
-from typing import Any
+from ggn_bench.api import lazy_exports
 
-__all__ = ["GraspGraphNet", "GraspGraphNetGenerator", "ModelConfig", "TrainConfig"]
-
-_WHERE = {"GraspGraphNet": "model", "GraspGraphNetGenerator": "generator", "ModelConfig": "config",
-          "TrainConfig": "config"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        import importlib
-
-        return getattr(importlib.import_module(f"ggn_bench.graspgraphnet.{_WHERE[name]}"), name)
-    raise AttributeError(name)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "GraspGraphNet": ".model", "GraspGraphNetGenerator": ".generator", "ModelConfig": ".config",
+    "TrainConfig": ".config",
+})

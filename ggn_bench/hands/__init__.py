@@ -6,25 +6,10 @@ variant names, which the report needs) imports no torch or trimesh.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ggn_bench.lazy import lazy_exports
 
-_WHERE = {
-    "HandModel": "ggn_bench.hands.model",
-    "KinematicGraph": "ggn_bench.hands.model",
-    "get_spec": "ggn_bench.hands.registry",
-    "hand_names": "ggn_bench.hands.registry",
-    "load_hand": "ggn_bench.hands.registry",
-    "registered_hands": "ggn_bench.hands.registry",
-    "FingerSpec": "ggn_bench.hands.spec",
-    "HandSpec": "ggn_bench.hands.spec",
-    "load_spec": "ggn_bench.hands.spec",
-}
-
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__, __getattr__, __dir__ = lazy_exports(__name__, {
+    "HandModel": ".model", "KinematicGraph": ".model",
+    "get_spec": ".registry", "hand_names": ".registry", "load_hand": ".registry", "registered_hands": ".registry",
+    "FingerSpec": ".spec", "HandSpec": ".spec", "load_spec": ".spec",
+})
