@@ -71,6 +71,10 @@ def train_command(
     rollout_repair: Annotated[bool, typer.Option("--rollout-repair", help=(
         "Not in the paper: pair each rollout state (--rollout-fraction) again with its nearest annotated "
         "grasp."))] = DEFAULTS.rollout_repair,
+    repair_at_endpoint: Annotated[bool, typer.Option("--repair-at-endpoint", help=(
+        "Not in the paper: pair each rollout state (--rollout-fraction) with the grasp nearest to the end "
+        "point the model's own velocity predicts from it (a form of --rollout-repair)."
+    ))] = DEFAULTS.repair_at_endpoint,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
@@ -79,7 +83,8 @@ def train_command(
         direct_regression=direct_regression, objects_per_batch=objects_per_batch,
         grasps_per_object=grasps_per_object, lr=lr, lambda_q=lambda_q, bf16=bf16, device=device, cone_deg=cone_deg,
         rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, start_joint_spread=start_joint_spread,
-        joint_cost=joint_cost, t0_fraction=t0_fraction, rollout_repair=rollout_repair)
+        joint_cost=joint_cost, t0_fraction=t0_fraction, rollout_repair=rollout_repair,
+        repair_at_endpoint=repair_at_endpoint)
     train(cfg, opts.resume, ship)
 
 

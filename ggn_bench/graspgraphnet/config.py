@@ -92,6 +92,9 @@ class TrainConfig(RunConfig):
     # Not in the paper: rollout states (``rollout_fraction``) are paired again with their nearest
     # annotated grasp rather than keeping x0's
     rollout_repair: bool = False
+    # Not in the paper: pair a rollout state with the grasp nearest to the end point the model's
+    # own velocity predicts from it, rather than nearest to the state (a form of rollout_repair)
+    repair_at_endpoint: bool = False
     model: ModelConfig = field(default_factory=ModelConfig)
 
     resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model"}  # the model is compared on its own

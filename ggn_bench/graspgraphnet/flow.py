@@ -158,7 +158,8 @@ def make_pairs(hg: HandGraph, objects_points: list[torch.Tensor], grasps: list[t
 def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj: ObjectContext,
                     pairs: FlowPairs, gen: torch.Generator, fixed_t: float | None = None,
                     rollout_fraction: float = 0.0, rollout_steps: int = 3, t0_fraction: float = 0.0,
-                    rollout_repair: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                    rollout_repair: bool = False,
+                    repair_at_endpoint: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(t, x_t, target velocity) of a batch: x_t = (1 - t) x0 + t x1 with target x1 - x0,
     t ~ U(0, 1) (0 for direct regression, ``fixed_t`` when given).
 
@@ -172,7 +173,11 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
     the sampler actually is. With 0 no extra random numbers are drawn, so the published recipe
     trains exactly as before. ``rollout_repair`` pairs x_k again with the annotated grasp nearest
     to it (not the one x0 was paired with): the later steps learn to land on the grasp nearest
-    to wherever the first step left the sampler, which a blurred first step cannot spoil."""
+    to wherever the first step left the sampler, which a blurred first step cannot spoil.
+    ``repair_at_endpoint`` pairs x_k instead with the grasp nearest to where the model's own
+    velocity at x_k would land it at t = 1: a prediction between two grasps is then pulled to
+    the one it is nearer, rather than to the mean a state-based target averages to near a
+    boundary between them (winner takes all)."""
     x0, x1 = pairs.x0, pairs.x1
     B = x0.shape[0]
     if fixed_t is not None:
@@ -194,7 +199,12 @@ def training_states(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, obj:
             xk = rollout_states(model, hg, hctx, obj, sample_obj, x0[idx], k[idx], rollout_steps)
             t[idx] = k[idx].to(t.dtype) / rollout_steps
             xt[idx] = xk.to(xt.dtype)
-            goal = nearest_states(hg, xk, sample_obj, pairs) if rollout_repair else x1[idx]
+            if repair_at_endpoint:
+                with torch.no_grad():
+                    vk = model(hg, hctx, obj, sample_obj, xk, t[idx]).float()
+                goal = nearest_states(hg, xk + (1 - t[idx, None]) * vk, sample_obj, pairs)
+            else:
+                goal = nearest_states(hg, xk, sample_obj, pairs) if rollout_repair else x1[idx]
             target[idx] = (goal.to(xt.dtype) - xt[idx]) / (1 - t[idx, None])
     return t, xt, target
 
@@ -203,13 +213,13 @@ def flow_matching_loss(model: GraspGraphNet, hg: HandGraph, hctx: HandContext, o
                        pairs: FlowPairs, gen: torch.Generator, lambda_q: float = 1.0,
                        fixed_t: float | None = None, rollout_fraction: float = 0.0,
                        rollout_steps: int = 3, t0_fraction: float = 0.0,
-                       rollout_repair: bool = False) -> dict[str, torch.Tensor]:
+                       rollout_repair: bool = False, repair_at_endpoint: bool = False) -> dict[str, torch.Tensor]:
     """MSE(v_palm) + lambda_q MSE(v_q) at the states of :func:`training_states`.
 
     ``fixed_t`` evaluates the loss at one flow time (diagnostics: where along the path a model
     is worse); the direct-regression variant trains at t = 0 only (predicting x1 - x0 from x0)."""
     t, xt, target = training_states(model, hg, hctx, obj, pairs, gen, fixed_t, rollout_fraction, rollout_steps,
-                                    t0_fraction, rollout_repair)
+                                    t0_fraction, rollout_repair, repair_at_endpoint)
     v = model(hg, hctx, obj, pairs.sample_obj.to(xt.device), xt, t).float()
     loss_palm = ((v[:, :PALM_DIM] - target[:, :PALM_DIM]) ** 2).mean()
     loss_q = ((v[:, PALM_DIM:] - target[:, PALM_DIM:]) ** 2).mean()

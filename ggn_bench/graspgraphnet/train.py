@@ -182,7 +182,8 @@ class Trainer(TrainingLoop):
             rollout = cfg.rollout_fraction if self.model.training else 0.0
             t0_fraction = cfg.t0_fraction if self.model.training else 0.0
             losses = flow_matching_loss(self.model, hg, hctx, octx, fp, gen, cfg.lambda_q, fixed_t,
-                                        rollout, cfg.rollout_steps, t0_fraction, cfg.rollout_repair)
+                                        rollout, cfg.rollout_steps, t0_fraction, cfg.rollout_repair,
+                                        cfg.repair_at_endpoint)
         return losses, fp.x0.shape[0]
 
 

@@ -289,6 +289,28 @@ def test_rollout_repair_targets_the_grasp_nearest_to_the_rollout_state(tmp_path,
     assert not torch.allclose(near, fp.x1), "the rollout states are not all nearest to their x0's target"
 
 
+def test_repair_at_endpoint_targets_the_grasp_nearest_to_the_predicted_end_point(tmp_path, tiny_set, hands):
+    """The same rollout states and times as repairing at the state, but each goal is the grasp
+    nearest to x_k + (1 - t) v(x_k), the end point the model's own velocity predicts."""
+    from ggn_bench.graspgraphnet.flow import nearest_states, training_states
+
+    tr = Trainer(tiny_config(tmp_path, hands=("barrett",)), tiny_set, hands)
+    rng, gen = np.random.default_rng(0), torch.Generator().manual_seed(0)
+    hg, fp, ob = tr._batch("barrett", tr.train_pairs["barrett"], rng, gen)
+    octx, hctx = tr.model.encode_objects(ob), tr.model.hand_context(hg)
+    at_state = training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1), rollout_fraction=1.0,
+                               rollout_repair=True)
+    t, xt, target = training_states(tr.model, hg, hctx, octx, fp, torch.Generator().manual_seed(1),
+                                    rollout_fraction=1.0, repair_at_endpoint=True)
+    assert torch.equal(at_state[0], t) and torch.equal(at_state[1], xt), "the same states and times"
+    with torch.no_grad():
+        v = tr.model(hg, hctx, octx, fp.sample_obj, xt, t).float()
+    expected = nearest_states(hg, xt + (1 - t[:, None]) * v, fp.sample_obj, fp)
+    assert torch.allclose(xt + (1 - t[:, None]) * target, expected, atol=1e-5)
+    # an untrained model's end points are not where the states are: some goals differ
+    assert not torch.allclose(expected, nearest_states(hg, xt, fp.sample_obj, fp))
+
+
 def test_generator_starts_joints_as_the_run_trained(tmp_path, tiny_set, hands, objects, tiny_checkpoint, monkeypatch):
     """A checkpoint trained with spread start joints starts inference from spread joints; one
     trained without (the tiny checkpoint) from the open hand. The flow is replaced by the
@@ -351,13 +373,15 @@ def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
                       "--direct-regression", "--cone-deg", "180", "--val-objects", "1",
                       "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4",
                       "--state-dir", str(tmp_path / "state"), "--start-joint-spread", "0.3", "--joint-cost", "2",
-                      "--t0-fraction", "0.25", "--rollout-repair", "--lambda-q", "0.3")
+                      "--t0-fraction", "0.25", "--rollout-repair", "--lambda-q", "0.3",
+                      "--repair-at-endpoint")
     assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
                               objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
                               device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
                               val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
                               rollout_steps=4, state_dir=str(tmp_path / "state"), start_joint_spread=0.3,
                               joint_cost=2.0, t0_fraction=0.25, rollout_repair=True, lambda_q=0.3,
+                              repair_at_endpoint=True,
                               model=ModelConfig(cross_attention=False, world_edges=False, direct_regression=True))
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
     defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
