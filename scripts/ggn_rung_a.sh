@@ -2,12 +2,14 @@
 # GraspGraphNet's fitting ladder, rung A (issue 35): Allegro alone, 5 training objects of the
 # committed v3 set (pairs made on the machine kind of this project, 100 grasps each); the target
 # is >= 90 % success on those same objects, K = 3, no refinement. The run keeps its resumable
-# state in training-state/graspgraphnet/rung-a-repair (commit it between stretches): rerun this
+# state in training-state/graspgraphnet/rung-a-endpoint (commit it between stretches): rerun this
 # script to continue it, from a fresh clone too. Then it evaluates the latest model on the 5
 # objects. The recipe is the paper's plus the levers that moved rung A (docs/graspgraphnet.md,
 # "The levers, measured"): start joints spread 0.3 around the open hand, pairing on the joints,
-# half of each batch on the sampler's own states paired again with their nearest grasp. The
-# paper's recipe alone (6,000 steps, 26 %) is in the history as training-state/graspgraphnet/rung-a.
+# half of each batch on the sampler's own states, each paired again with the grasp nearest to the
+# end point its own velocity predicts. The paper's recipe alone (6,000 steps, 26 %) is in the
+# history as training-state/graspgraphnet/rung-a, the state-nearest repair (6,000 steps, 48 %) as
+# training-state/graspgraphnet/rung-a-repair.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OBJS=(cmap/contactdb+flashlight cmap/contactdb+hammer cmap/contactdb+light_bulb cmap/contactdb+mouse cmap/contactdb+ps_controller)
@@ -17,11 +19,11 @@ STEPS="${STEPS:-6000}"
 MINUTES="${MINUTES:-25}"
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
 export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
-ggn-bench train graspgraphnet "${DATA[@]}" --hands allegro --out runs/rung-a-repair \
-  --state-dir training-state/graspgraphnet/rung-a-repair --steps "$STEPS" --val-objects 0 --bf16 \
+ggn-bench train graspgraphnet "${DATA[@]}" --hands allegro --out runs/rung-a-endpoint \
+  --state-dir training-state/graspgraphnet/rung-a-endpoint --steps "$STEPS" --val-objects 0 --bf16 \
   --objects-per-batch 5 --grasps-per-object 32 --log-every 50 --threads 1 --max-minutes "$MINUTES" \
-  --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --rollout-repair
-rm -rf runs/rung-a-repair-eval
-ggn-bench run --method graspgraphnet --opt checkpoint=runs/rung-a-repair/model.pt --hand allegro \
-  --objects "$(IFS=,; echo "${OBJS[*]}")" --grasps 20 --workers 2 --out runs/rung-a-repair-eval
-ggn-bench report runs/rung-a-repair-eval --format md
+  --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint
+rm -rf runs/rung-a-endpoint-eval
+ggn-bench run --method graspgraphnet --opt checkpoint=runs/rung-a-endpoint/model.pt --hand allegro \
+  --objects "$(IFS=,; echo "${OBJS[*]}")" --grasps 20 --workers 2 --out runs/rung-a-endpoint-eval
+ggn-bench report runs/rung-a-endpoint-eval --format md
