@@ -97,7 +97,11 @@ class TrainConfig(RunConfig):
     repair_at_endpoint: bool = False
     model: ModelConfig = field(default_factory=ModelConfig)
 
-    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model"}  # the model is compared on its own
+    # the model is compared on its own; bf16 is, like the device, a choice of what the hardware
+    # runs fast (a CPU without bf16 units emulates it, measured 6x slower than fp32 on an AVX2
+    # EPYC), so a stretch may change it: the run then differs from an uninterrupted one in the
+    # last bits, as it does across devices
+    resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"model", "bf16"}
 
     @classmethod
     def from_cli(cls, *, no_cross_attention: bool = False, no_world_edges: bool = False,

@@ -72,6 +72,8 @@ def test_training_is_deterministic_and_resumes_exactly(tmp_path, tiny_set, hands
         assert torch.equal(a, c), k
     with pytest.raises(GGNError, match=r"other settings \(lr=0\.001\)"):
         Trainer(dataclasses.replace(tiny_config(tmp_path / "c", steps=4), lr=5e-4), tiny_set, hands).resume()
+    # the precision is the hardware's choice, as the device is: a stretch may switch bf16 off
+    assert Trainer(dataclasses.replace(tiny_config(tmp_path / "c", steps=4), bf16=True), tiny_set, hands).resume()
 
 
 def test_resume_refuses_other_data(tmp_path, tiny_set, hands):
