@@ -38,6 +38,9 @@ def train_command(
         "Samples per step (default: the budget's)."))] = None,
     val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help=(
         "Held-out batches per validation."))] = DEFAULTS.val_batches,
+    vq_restart_after: Annotated[int, number_option("--vq-restart-after", range=STEPS, help=(
+        "Not upstream: move a VQ-VAE code no token used for this many pretraining steps onto an encoder "
+        "output (0: never, as upstream)."))] = DEFAULTS.vq_restart_after,
     device: Annotated[str, typer.Option("--device", help=(
         "cpu, cuda[:N] or auto (training only; the draws stay on the CPU generator)."))] = DEFAULTS.device,
 ) -> None:
@@ -46,7 +49,7 @@ def train_command(
     from ggn_bench.api import progress_lines, run_and_report
 
     cfg = TROTrainConfig.from_cli(**opts.settings, vqvae_steps=vqvae_steps, batch=batch, val_batches=val_batches,
-                                  device=device)
+                                  device=device, vq_restart_after=vq_restart_after)
     trainer = TROTrainer(cfg)
     run_and_report(trainer, opts.resume, progress_lines(PROGRESS),
                    f"TRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")

@@ -194,6 +194,9 @@ class TROTrainConfig(RunConfig):
     batch: int | None = None  # samples per step; None: the budget's batch_size (upstream 16)
     val_batches: int = 4
     device: str = "cpu"  # cpu, cuda or auto (cuda when available)
+    # not upstream: a code no token picked for this many VQ-VAE steps is moved onto an encoder
+    # output (random restart); 0 keeps upstream's plain quantiser
+    vq_restart_after: int = 0
 
     resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"steps"}
 
@@ -201,15 +204,19 @@ class TROTrainConfig(RunConfig):
         super().__post_init__()
         if self.steps < 0 or self.vqvae_steps < 0 or (self.batch is not None and self.batch < 1):
             raise GGNError("--steps and --vqvae-steps must be >= 0 and --batch >= 1")
+        if self.vq_restart_after < 0:
+            raise GGNError("--vq-restart-after must be >= 0 (0: no restarts, as upstream)")
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
             raise GGNError(f"--device {self.device!r}: choose cpu, cuda, cuda:N or auto")
 
     def model_config(self, base: TROConfig | None = None) -> TROConfig:
         """The budget's TROConfig (or ``base``) for this run, every departure from upstream listed."""
-        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.vqvae_steps, self.seed)
+        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.vqvae_steps, self.seed,
+                            self.vq_restart_after)
 
 
-def adapt_config(base: TROConfig, batch: int | None, vqvae_steps: int, seed: int) -> TROConfig:
+def adapt_config(base: TROConfig, batch: int | None, vqvae_steps: int, seed: int,
+                 vq_restart_after: int = 0) -> TROConfig:
     """``base`` with the run's batch and seed, and the run-level deviations."""
     b = base.batch_size if batch is None else int(batch)
     devs = list(base.deviations)
@@ -221,4 +228,7 @@ def adapt_config(base: TROConfig, batch: int | None, vqvae_steps: int, seed: int
                 f"published")
     devs.append("the frozen VQ-VAE runs in eval mode during diffusion training (upstream leaves it in train "
                 "mode, so its BatchNorm running statistics keep updating)")
+    if vq_restart_after:
+        devs.append(f"VQ-VAE codes unused for {vq_restart_after} pretraining steps restart at a random encoder "
+                    f"output of the batch (Jukebox's random restarts; upstream's quantiser has none)")
     return base.replace(batch_size=b, seed=int(seed), deviations=tuple(devs))

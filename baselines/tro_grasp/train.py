@@ -86,6 +86,8 @@ class TROTrainer(TrainingLoop):
         self.opt = torch.optim.Adam(self.diff_params, lr=m.lr)
         self.epoch_steps = max(1, math.ceil(self.sampler.num_grasps / m.batch_size))
         self.gen = torch.Generator().manual_seed(_seed(cfg.seed, 0))
+        # VQ-VAE steps since each code was last picked (for --vq-restart-after)
+        self.code_idle = torch.zeros(self.mcfg.vq_codebook, dtype=torch.long)
 
     @property
     def total_steps(self) -> int:
@@ -99,12 +101,14 @@ class TROTrainer(TrainingLoop):
     # ---- hooks of the shared loop --------------------------------------------------------------------
     def training_state(self) -> dict[str, Any]:
         return {"optimizer": self.opt.state_dict(), "vqvae_optimizer": self.vq_opt.state_dict(),
-                "generator": self.gen.get_state()}
+                "generator": self.gen.get_state(), "code_idle": self.code_idle.clone()}
 
     def load_training_state(self, state: dict[str, Any]) -> None:
         self.opt.load_state_dict(state["optimizer"])
         self.vq_opt.load_state_dict(state["vqvae_optimizer"])
         self.gen.set_state(state["generator"])
+        if "code_idle" in state:
+            self.code_idle = state["code_idle"].clone()
 
     def validates_now(self) -> bool:
         return self.step > self.cfg.vqvae_steps  # the held-out loss is a diffusion quantity
@@ -113,7 +117,10 @@ class TROTrainer(TrainingLoop):
         return self.step == self.cfg.vqvae_steps  # the VQ-VAE stage ends
 
     def record_extra(self) -> dict[str, Any]:
-        return {"stage": 1 if self.step <= self.cfg.vqvae_steps else 2}
+        extra: dict[str, Any] = {"stage": 1 if self.step <= self.cfg.vqvae_steps else 2}
+        if self.step == self.cfg.vqvae_steps > 0:  # the VQ-VAE stage's last record: what the denoiser will see
+            extra |= self.codebook_usage()
+        return extra
 
     def summarize(self, rows: list[dict]) -> dict[str, Any]:
         return summarize_rows(rows)
@@ -129,6 +136,8 @@ class TROTrainer(TrainingLoop):
             terms["total"].backward()
             self.vq_opt.step()
             rec = {f"vq_{k}": float(terms[k].detach()) for k in VQ_TERMS} | {"samples": self.mcfg.vqvae_batch_size}
+            if self.cfg.vq_restart_after:
+                rec["vq_restarted"] = self.restart_idle_codes(terms["indices"], terms["tokens"])
         else:
             self.model.train()
             self.model.vqvae.eval()  # frozen: eval-mode BN (a recorded deviation)
@@ -142,6 +151,40 @@ class TROTrainer(TrainingLoop):
             self.opt.step()
             rec = {k: float(terms[k].detach()) for k in TERMS} | {"lr": lr, "samples": self.mcfg.batch_size}
         return rec
+
+    def restart_idle_codes(self, indices: torch.Tensor, tokens: torch.Tensor) -> int:
+        """Count the steps since each code was picked; move those idle for ``vq_restart_after``
+        steps onto this batch's encoder tokens (drawn from the run's generator, so a resumed run
+        restarts the same codes). Returns how many moved."""
+        used = torch.zeros_like(self.code_idle, dtype=torch.bool)
+        used[indices.cpu()] = True
+        self.code_idle = torch.where(used, 0, self.code_idle + 1)
+        idle = torch.nonzero(self.code_idle >= self.cfg.vq_restart_after).flatten()
+        self.model.vqvae.vector_quantization.restart(idle, tokens, self.gen)
+        self.code_idle[idle] = 0
+        return len(idle)
+
+    @torch.no_grad()
+    def codebook_usage(self) -> dict[str, float]:
+        """The codes the frozen encoder (eval mode, as in stage 2) gives the training objects:
+        how many distinct codes, and the perplexity over all their tokens (a fixed draw of
+        ``n_object_points`` points per object, normalised as downstream)."""
+        vq = self.model.vqvae
+        was_training = vq.training
+        vq.eval()
+        gen = torch.Generator().manual_seed(_seed(self.cfg.seed, 2))
+        names = sorted(self.sampler.pools)
+        indices = []
+        for start in range(0, len(names), 16):
+            pcs = torch.stack([self.sampler.object_cloud(n, self.mcfg.n_object_points, gen, noise=0.0)
+                               for n in names[start:start + 16]])
+            normal, _, _ = self.model.normalize_pc(pcs)
+            indices.append(vq.encode(normal.to(self.device))["indices"].cpu())
+        idx = torch.cat(indices)
+        p = torch.bincount(idx, minlength=self.mcfg.vq_codebook).double() / len(idx)
+        vq.train(was_training)
+        return {"vq_codes_used": int((p > 0).sum()),
+                "vq_objects_perplexity": float(torch.exp(-(p * torch.log(p + 1e-12)).sum()))}
 
     @torch.no_grad()
     def validation_loss(self) -> dict[str, float]:
@@ -163,4 +206,7 @@ def summarize_rows(log: list[dict]) -> dict:
     if vq:
         out |= {"vqvae_records": len(vq), "vqvae_first_chamfer": vq[0]["vq_chamfer"],
                 "vqvae_last_chamfer": vq[-1]["vq_chamfer"], "vqvae_last_perplexity": vq[-1]["vq_perplexity"]}
+        if used := [r for r in vq if "vq_codes_used" in r]:
+            out |= {"vqvae_codes_used": used[-1]["vq_codes_used"],
+                    "vqvae_objects_perplexity": used[-1]["vq_objects_perplexity"]}
     return out | loss_summary(log) | validation_summary(log)

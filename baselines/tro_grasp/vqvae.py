@@ -133,6 +133,16 @@ class VectorQuantizer(nn.Module):
         perplexity = torch.exp(-(counts * torch.log(counts + 1e-10)).sum())
         return loss, z_st, perplexity, idx.reshape(z.shape[:-1])
 
+    @torch.no_grad()
+    def restart(self, codes: Tensor, z: Tensor, gen: torch.Generator) -> None:
+        """Move ``codes`` onto encoder outputs drawn from ``z`` (n, e_dim): the random restart of
+        unused codes (Dhariwal et al. 2020, Jukebox, section 2.4; not in upstream's quantiser), so a
+        code the encoder never picks is moved to where the encoder's outputs are."""
+        if len(codes) and len(z):
+            pick = torch.randint(len(z), (len(codes),), generator=gen)
+            self.embedding.weight[codes.to(self.embedding.weight.device)] = z[pick.to(z.device)].to(
+                self.embedding.weight.dtype)
+
 
 def chamfer(a: Tensor, b: Tensor) -> Tensor:
     """Bidirectional Chamfer (B, N, 3) vs (B, M, 3): sums of squared nearest distances, mean over B."""
@@ -148,15 +158,19 @@ class VQVAE(nn.Module):
         self.vector_quantization = VectorQuantizer(cfg.vq_codebook, cfg.vq_embedding_dim, cfg.vq_beta)
 
     def encode(self, pcs: Tensor) -> dict[str, Tensor]:
-        """Normalised clouds (B, N, 3) -> {"z_q": (B, P, vq_dim), "xyz": (B, P, 3), "loss", "perplexity"}."""
+        """Normalised clouds (B, N, 3) -> {"z_q": (B, P, vq_dim), "xyz": (B, P, 3), "loss", "perplexity",
+        "indices" (the code of every token), "tokens" (the encoder's tokens, detached)}."""
         z_e, xyz = self.pn2.encode(pcs)
         B, P, _ = z_e.shape
-        loss, z_q, perplexity, _ = self.vector_quantization(z_e.reshape(B, self.cfg.vq_tokens * P, -1))
-        return {"z_q": z_q.reshape(B, P, -1), "xyz": xyz, "loss": loss, "perplexity": perplexity}
+        tokens = z_e.reshape(B, self.cfg.vq_tokens * P, -1)
+        loss, z_q, perplexity, idx = self.vector_quantization(tokens)
+        return {"z_q": z_q.reshape(B, P, -1), "xyz": xyz, "loss": loss, "perplexity": perplexity,
+                "indices": idx.reshape(-1), "tokens": tokens.detach().reshape(-1, tokens.shape[-1])}
 
     def pretrain_loss(self, pcs: Tensor) -> dict[str, Tensor]:
         """The autoencoder objective: Chamfer(reconstruction, input) + the quantiser loss."""
         enc = self.encode(pcs)
         recon = (self.pn2.decode(enc["z_q"]) + enc["xyz"].unsqueeze(2)).reshape(pcs.shape[0], -1, 3)
         cd = chamfer(recon, pcs)
-        return {"total": cd + enc["loss"], "chamfer": cd, "embedding": enc["loss"], "perplexity": enc["perplexity"]}
+        return {"total": cd + enc["loss"], "chamfer": cd, "embedding": enc["loss"], "perplexity": enc["perplexity"],
+                "indices": enc["indices"], "tokens": enc["tokens"]}

@@ -47,6 +47,19 @@ def test_quantiser_snaps_to_the_nearest_code_with_a_straight_through_gradient():
     assert torch.allclose(z.grad, torch.ones_like(z))  # straight through: d z_q / d z = I
 
 
+def test_restart_moves_only_the_named_codes_onto_encoder_tokens():
+    vq = VectorQuantizer(n_e=4, e_dim=2, beta=0.25)
+    before = vq.embedding.weight.detach().clone()
+    tokens = torch.tensor([[3.0, 4.0], [5.0, 6.0], [7.0, 8.0]])
+    vq.restart(torch.tensor([1, 3]), tokens, torch.Generator().manual_seed(0))
+    w = vq.embedding.weight.detach()
+    assert torch.equal(w[[0, 2]], before[[0, 2]])
+    for code in (1, 3):
+        assert any(torch.equal(w[code], t) for t in tokens)
+    _, _, _, idx = vq(tokens[None])
+    assert set(idx.flatten().tolist()) <= {1, 3}  # the tokens now pick the restarted codes
+
+
 def test_quantiser_initialises_the_codebook_uniformly_in_one_over_n():
     vq = VectorQuantizer(n_e=1024, e_dim=16, beta=0.25)
     w = vq.embedding.weight

@@ -157,6 +157,36 @@ def test_training_is_deterministic_and_resumes_exactly(tmp_path, data, hands):
     assert differs
 
 
+def test_idle_codes_restart_use_more_of_the_codebook_and_resume_exactly(tmp_path, data, hands):
+    """Upstream's plain quantiser leaves most of the codebook unused (uniform(-1/n, 1/n) codes sit
+    at the origin, where few encoder outputs fall); with --vq-restart-after, idle codes move onto
+    encoder tokens, so the batches pick more distinct codes. A stop inside the VQ-VAE stage
+    resumes to the same weights (the idle counters and the draws travel in last.pt)."""
+    def late_perplexity(run: str) -> float:  # the batch perplexity of the last 5 VQ-VAE steps
+        return float(np.mean([r["vq_perplexity"] for r in read_log(tmp_path / run / "log.jsonl")][-5:]))
+
+    plain = trainer(tmp_path / "plain", data, hands, steps=0, vqvae_steps=12)
+    plain.run()
+    restart = trainer(tmp_path / "restart", data, hands, steps=0, vqvae_steps=12, vq_restart_after=2)
+    restart.run()
+    assert sum(r.get("vq_restarted", 0) for r in read_log(tmp_path / "restart" / "log.jsonl")) > 0
+    assert not any("vq_restarted" in r for r in read_log(tmp_path / "plain" / "log.jsonl"))
+    assert late_perplexity("restart") > 1.5 * late_perplexity("plain")  # measured: about 20 against 7
+    assert any("random encoder output" in d for d in restart.mcfg.deviations)
+    # the stage's last record says how much of the codebook the frozen encoder gives the objects
+    last = [r for r in read_log(tmp_path / "plain" / "log.jsonl") if "vq_total" in r][-1]
+    assert last["step"] == 12 and 1 <= last["vq_codes_used"] <= TINY.vq_codebook
+    assert 1 <= last["vq_objects_perplexity"] <= last["vq_codes_used"] + 1e-6
+
+    part = trainer(tmp_path / "part", data, hands, steps=0, vqvae_steps=12, vq_restart_after=2)
+    part.run(until=7)
+    rest = trainer(tmp_path / "part", data, hands, steps=0, vqvae_steps=12, vq_restart_after=2)
+    assert rest.resume() and rest.step == 7
+    rest.run(resume=True)
+    for (k, va), vb in zip(restart.model.state_dict().items(), rest.model.state_dict().values()):
+        assert torch.equal(va, vb), k
+
+
 def test_resume_refuses_other_settings(tmp_path, data, hands):
     trainer(tmp_path / "r", data, hands).run(until=3)
     other = trainer(tmp_path / "r", data, hands, vqvae_steps=5)
