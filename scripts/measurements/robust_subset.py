@@ -15,6 +15,13 @@ meant to be committed. Each draw is an ordinary resumable run under --runs.
     python scripts/measurements/robust_subset.py --hand allegro --objects cmap/contactdb+flashlight,... \\
         --translate-mm 3 --rotate-deg 3 --joint-rad 0.03 --draws 3 \\
         --runs runs/robust-rung-a --out results/precision-map/robust-rung-a
+
+With ``--from-table DIR`` (a committed --out) no replay runs: the kept grasps are written again
+under --runs/grasps from that table and the committed set, so a fine-tune on them can be
+repeated on any machine (PhysX outcomes differ between machines; the table is what was measured).
+
+    python scripts/measurements/robust_subset.py --hand allegro --objects ... \\
+        --from-table results/precision-map/robust-rung-a-10mm --runs runs/robust-10mm
 """
 
 from __future__ import annotations
@@ -34,6 +41,20 @@ from ggn_bench.data.format import GraspDataset  # noqa: E402
 from ggn_bench.store import find_run, read_chunks  # noqa: E402
 
 
+def write_kept(shards: dict, robust: pd.Series, runs: Path, hand: str, table: pd.DataFrame) -> dict:
+    """Write each pair's grasps that held in every draw under ``runs/grasps`` and count them."""
+    counts = {}
+    for obj, shard in shards.items():
+        keep = robust.loc[obj].reindex(range(len(shard)), fill_value=False).to_numpy()  # beyond `grasps`: dropped
+        dest = runs / "grasps" / hand / f"{obj.replace('/', '~')}.parquet"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shard[keep].reset_index(drop=True).to_parquet(dest, index=False, compression="zstd")
+        counts[obj] = {"grasps": len(shard), "robust": int(keep.sum()),
+                       "held_per_draw": [int(table.loc[obj][c].sum()) for c in table.columns]}
+        print(f"{obj:40s} {int(keep.sum()):4d} of {len(shard)} hold in all {len(table.columns)} draws")
+    return counts
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--set", type=Path, default=ROOT / "datasets" / "v3")
@@ -45,12 +66,25 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--runs", type=Path, required=True, help="the replay runs and the kept grasps")
-    ap.add_argument("--out", type=Path, required=True, help="robust.json and robust.parquet")
+    ap.add_argument("--out", type=Path, help="robust.json and robust.parquet (required unless --from-table)")
+    ap.add_argument("--from-table", type=Path, help="a committed --out: write its kept grasps, replay nothing")
     args = ap.parse_args()
+    if (args.out is None) == (args.from_table is None):
+        ap.error("give exactly one of --out and --from-table")
     ds = GraspDataset(args.set)
     objects = args.objects.split(",")
     shards = {o: ds.load(args.hand, o) for o in objects}
     grasps = min(len(s) for s in shards.values())
+    if args.from_table is not None:
+        table = pd.read_parquet(args.from_table / "robust.parquet")
+        table = table[table["hand"] == args.hand].drop(columns="hand").set_index(["object", "grasp_index"])
+        missing = sorted(set(objects) - set(table.index.get_level_values("object")))
+        if missing:
+            sys.exit(f"{args.from_table / 'robust.parquet'}: no {args.hand} rows for {', '.join(missing)}")
+        counts = write_kept(shards, table.all(axis=1), args.runs, args.hand, table)
+        print(f"kept {sum(c['robust'] for c in counts.values())} of "
+              f"{sum(c['grasps'] for c in counts.values())} (from {args.from_table})")
+        return
     path = args.set / "grasps" / args.hand
     held = []
     for draw in range(1, args.draws + 1):
@@ -64,16 +98,7 @@ def main() -> None:
         rows = read_chunks(find_run(out))[["object", "grasp_index", "success"]]
         held.append(rows.set_index(["object", "grasp_index"])["success"].rename(f"draw{draw}"))
     table = pd.concat(held, axis=1)
-    robust = table.all(axis=1)
-    counts = {}
-    for obj, shard in shards.items():
-        keep = robust.loc[obj].reindex(range(len(shard)), fill_value=False).to_numpy()  # beyond `grasps`: dropped
-        dest = args.runs / "grasps" / args.hand / f"{obj.replace('/', '~')}.parquet"
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shard[keep].reset_index(drop=True).to_parquet(dest, index=False, compression="zstd")
-        counts[obj] = {"grasps": len(shard), "robust": int(keep.sum()),
-                       "held_per_draw": [int(table.loc[obj][c].sum()) for c in table.columns]}
-        print(f"{obj:40s} {int(keep.sum()):4d} of {len(shard)} hold in all {args.draws} draws")
+    counts = write_kept(shards, table.all(axis=1), args.runs, args.hand, table)
     doc = {"command": "python scripts/measurements/robust_subset.py " + " ".join(sys.argv[1:]),
            "hand": args.hand, "translate_mm": args.translate_mm, "rotate_deg": args.rotate_deg,
            "joint_rad": args.joint_rad, "draws": args.draws, "pairs": counts}
