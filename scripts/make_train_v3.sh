@@ -4,7 +4,10 @@
 # the pair ends), so a stop loses only the pairs in flight.
 #   1. 100 grasps per (base hand, object) on all of cmap-train and the first 54 of gso-train (100 objects);
 #   3. LEAP, 30 per object on the same 100 objects (so a LEAP fine-tune has data);
-#   2. 30 per (base hand, object) on the other 196 gso-train objects.
+#   2. 30 per (base hand, object) on the other 196 gso-train objects, Shadow's pairs first: stage 1
+#      leaves Shadow near 6,500 (half its pairs run out of rounds short of 100) and the set's
+#      target is >= 7,500 per base hand. Order only: every pair's seed is pair_seed(seed, hand,
+#      object), so the pairs are the same whichever order they run in.
 # Recipe 'fast', seed 0, object preset 'fast', default hand models: the set's identity
 # (manifest.json "identity"); synth refuses to add pairs of another one.
 # Needs GGN_GSO_DIR and GGN_CMAP_DIR (or ../shared/data/objects).
@@ -51,5 +54,6 @@ stage() {  # one `data synth` line, in stretches when committing
 
 stage --hands barrett,allegro,shadow --objects cmap-train,gso-train:54 --per-object 100
 stage --hands leap --objects cmap-train,gso-train:54 --per-object 30
-stage --hands barrett,allegro,shadow --objects gso-train --per-object 30
+stage --hands shadow --objects gso-train --per-object 30
+stage --hands barrett,allegro --objects gso-train --per-object 30
 snapshot
