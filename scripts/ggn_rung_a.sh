@@ -4,7 +4,9 @@
 # is >= 90 % success on those same objects, K = 3, no refinement. The run keeps its resumable
 # state in training-state/graspgraphnet/rung-a-endpoint (commit it between stretches): rerun this
 # script to continue it, from a fresh clone too. Then it evaluates the latest model on the 5
-# objects. The recipe is the paper's plus the levers that moved rung A (docs/graspgraphnet.md,
+# objects. The 6,000-step run is finished and its state is in the history (git checkout 8df84c5 --
+# training-state/graspgraphnet/rung-a-endpoint); the fine-tunes that met the rung from it are in
+# docs/graspgraphnet.md, their model in training-state/graspgraphnet/rung-a-best. The recipe is the paper's plus the levers that moved rung A (docs/graspgraphnet.md,
 # "The levers, measured"): start joints spread 0.3 around the open hand, pairing on the joints,
 # half of each batch on the sampler's own states, each paired again with the grasp nearest to the
 # end point its own velocity predicts. The paper's recipe alone (6,000 steps, 26 %) is in the

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# GraspGraphNet's fitting ladder, rung B (issue 35): the three base hands on every stage-1 pair
+# of the committed v3 set (cmap-train and the first 54 gso-train objects, 100 grasps a pair where
+# synthesis reached it); the target is >= 80 % success on 10 training objects per hand, K = 3, no
+# refinement. The recipe is the one that met rung A (docs/graspgraphnet.md): start joints spread
+# 0.3, pairing on the joints, half of each batch on the sampler's own states paired with the grasp
+# nearest to their predicted end point, and training starts within 90 degrees of a target's
+# approach (inference starts are uniform on the sphere). Not the margin subset: no margin is
+# measured for the whole set yet.
+#
+# The run is longer than a session: it keeps its resumable state in
+# training-state/graspgraphnet/rung-b (commit it between stretches) and each call trains
+# MINUTES more, from a fresh clone too. The data are fixed: every stage-1 shard of the three
+# hands must be committed (the state records the data's hash, and a resume on other data is
+# refused). EVAL=1 then evaluates the latest model on the 10 objects, seed SEED.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SHARED="${GGN_SHARED_DATA:-../shared/data}"
+export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+STEPS="${STEPS:-20000}"
+MINUTES="${MINUTES:-60}"
+THREADS="${THREADS:-1}"
+HANDS=barrett,allegro,shadow
+# every 4th of the stage-1 objects that reached 100 grasps for all three hands (sorted as the set
+# lists them), fixed here so that every stretch is judged on the same pairs
+EVAL_OBJECTS=cmap/contactdb+cell_phone,cmap/contactdb+hammer,cmap/contactdb+pyramid_medium,cmap/contactdb+torus_medium,\
+cmap/ycb+hammer,cmap/ycb+plum,cmap/ycb+strawberry,gso/Beetle_Adventure_Racing_Nintendo_64,\
+gso/Canon_Pixma_Ink_Cartridge_251_M,gso/Chelsea_lo_fl_rdheel_nQ0LPNF1oMw
+
+DATA_LINES=$(python - "$HANDS" <<'EOF'
+import sys
+from pathlib import Path
+from ggn_bench.data.format import GraspDataset
+from ggn_bench.objects.sets import resolve_object_set
+ds = GraspDataset(Path("datasets/v3"))
+missing = []
+for hand in sys.argv[1].split(","):
+    for obj in resolve_object_set("cmap-train,gso-train:54"):
+        if not ds.has(hand, obj):
+            missing.append(f"{hand} {obj}")
+        elif ds.manifest()["files"][ds.relative(hand, obj)]["rows"] > 0:
+            print("--data"); print(ds.path(hand, obj))
+if missing:
+    sys.exit(f"ggn_rung_b.sh: stage 1 is not complete in datasets/v3 ({len(missing)} pairs missing, "
+             f"e.g. {missing[0]}): run scripts/make_train_v3.sh first")
+EOF
+)  # an assignment's command substitution stops the script (set -e) when the check fails
+mapfile -t DATA <<< "$DATA_LINES"
+
+ggn-bench train graspgraphnet "${DATA[@]}" --hands "$HANDS" --out runs/rung-b \
+  --state-dir training-state/graspgraphnet/rung-b --steps "$STEPS" --val-objects 0 \
+  --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" --max-minutes "$MINUTES" \
+  --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint --cone-deg 90
+
+if [[ "${EVAL:-0}" == 1 ]]; then
+  SEED="${SEED:-0}"
+  for hand in ${HANDS//,/ }; do
+    rm -rf "runs/rung-b-eval-$hand-s$SEED"
+    ggn-bench run --method graspgraphnet --opt checkpoint=runs/rung-b/model.pt --hand "$hand" \
+      --objects "$EVAL_OBJECTS" --grasps 20 --seed "$SEED" --workers 2 --out "runs/rung-b-eval-$hand-s$SEED"
+  done
+fi
