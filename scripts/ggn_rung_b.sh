@@ -10,9 +10,9 @@
 #
 # The run is longer than a session: it keeps its resumable state in
 # training-state/graspgraphnet/rung-b (commit it between stretches) and each call trains
-# MINUTES more, from a fresh clone too. The data are fixed: every stage-1 shard of the three
-# hands must be committed (the state records the data's hash, and a resume on other data is
-# refused). EVAL=1 then evaluates the latest model on the 10 objects, seed SEED.
+# MINUTES more, from a fresh clone too (scripts/train_pinned.sh). Its data are pinned to stage 1:
+# pairs.txt there lists the non-empty stage-1 shards of the three hands, written once every one
+# of them is committed. EVAL=1 then evaluates the latest model on the 10 objects, seed SEED.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -21,35 +21,38 @@ STEPS="${STEPS:-20000}"
 MINUTES="${MINUTES:-60}"
 THREADS="${THREADS:-1}"
 HANDS=barrett,allegro,shadow
+STATE=training-state/graspgraphnet/rung-b
 # every 4th of the stage-1 objects that reached 100 grasps for all three hands (sorted as the set
 # lists them), fixed here so that every stretch is judged on the same pairs
 EVAL_OBJECTS=cmap/contactdb+cell_phone,cmap/contactdb+hammer,cmap/contactdb+pyramid_medium,cmap/contactdb+torus_medium,\
 cmap/ycb+hammer,cmap/ycb+plum,cmap/ycb+strawberry,gso/Beetle_Adventure_Racing_Nintendo_64,\
 gso/Canon_Pixma_Ink_Cartridge_251_M,gso/Chelsea_lo_fl_rdheel_nQ0LPNF1oMw
 
-DATA_LINES=$(python - "$HANDS" <<'EOF'
+if [[ ! -f "$STATE/pairs.txt" ]]; then
+  mkdir -p "$STATE"
+  python - "$HANDS" > "$STATE/pairs.txt.tmp" <<'PY'
 import sys
 from pathlib import Path
 from ggn_bench.data.format import GraspDataset
 from ggn_bench.objects.sets import resolve_object_set
 ds = GraspDataset(Path("datasets/v3"))
+rows = {name: entry["rows"] for name, entry in ds.manifest()["files"].items()}
 missing = []
 for hand in sys.argv[1].split(","):
     for obj in resolve_object_set("cmap-train,gso-train:54"):
         if not ds.has(hand, obj):
             missing.append(f"{hand} {obj}")
-        elif ds.manifest()["files"][ds.relative(hand, obj)]["rows"] > 0:
-            print("--data"); print(ds.path(hand, obj))
+        elif rows[ds.relative(hand, obj)] > 0:
+            print(ds.path(hand, obj))
 if missing:
     sys.exit(f"ggn_rung_b.sh: stage 1 is not complete in datasets/v3 ({len(missing)} pairs missing, "
              f"e.g. {missing[0]}): run scripts/make_train_v3.sh first")
-EOF
-)  # an assignment's command substitution stops the script (set -e) when the check fails
-mapfile -t DATA <<< "$DATA_LINES"
+PY
+  mv "$STATE/pairs.txt.tmp" "$STATE/pairs.txt"
+fi
 
-ggn-bench train graspgraphnet "${DATA[@]}" --hands "$HANDS" --out runs/rung-b \
-  --state-dir training-state/graspgraphnet/rung-b --steps "$STEPS" --val-objects 0 \
-  --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" --max-minutes "$MINUTES" \
+MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out runs/rung-b \
+  --steps "$STEPS" --val-objects 0 --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" \
   --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint --cone-deg 90
 
 if [[ "${EVAL:-0}" == 1 ]]; then
