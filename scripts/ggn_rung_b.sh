@@ -12,7 +12,8 @@
 # training-state/graspgraphnet/rung-b (commit it between stretches) and each call trains
 # MINUTES more, from a fresh clone too (scripts/train_pinned.sh). Its data are pinned to stage 1:
 # pairs.txt there lists the non-empty stage-1 shards of the three hands, written once every one
-# of them is committed. EVAL=1 then evaluates the latest model on the 10 objects, seed SEED.
+# of them is committed. EVAL=1 then evaluates the latest model on the 10 objects, seed SEED, and
+# adds the point to the committed learning curve results/graspgraphnet-ladder/rung-b.csv (.png).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -57,9 +58,13 @@ MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out
 
 if [[ "${EVAL:-0}" == 1 ]]; then
   SEED="${SEED:-0}"
+  RUNS=()
   for hand in ${HANDS//,/ }; do
     rm -rf "runs/rung-b-eval-$hand-s$SEED"
     ggn-bench run --method graspgraphnet --opt checkpoint=runs/rung-b/model.pt --hand "$hand" \
       --objects "$EVAL_OBJECTS" --grasps 20 --seed "$SEED" --workers 2 --out "runs/rung-b-eval-$hand-s$SEED"
+    RUNS+=("runs/rung-b-eval-$hand-s$SEED")
   done
+  python scripts/measurements/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv \
+    --checkpoint runs/rung-b/model.pt --runs "$(IFS=,; echo "${RUNS[*]}")"
 fi
