@@ -13,7 +13,8 @@
 # MINUTES more, from a fresh clone too (scripts/train_pinned.sh). Its data are pinned to stage 1:
 # pairs.txt there lists the non-empty stage-1 shards of the three hands, written once every one
 # of them is committed. EVAL=1 then evaluates the latest model on the 10 objects, seed SEED, and
-# adds the point to the committed learning curve results/graspgraphnet-ladder/rung-b.csv (.png).
+# adds the point to the committed learning curve results/graspgraphnet-ladder/rung-b.csv (.png);
+# MINUTES=0 EVAL=1 evaluates runs/rung-b/model.pt without training.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -52,9 +53,11 @@ PY
   mv "$STATE/pairs.txt.tmp" "$STATE/pairs.txt"
 fi
 
-MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out runs/rung-b \
-  --steps "$STEPS" --val-objects 0 --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" \
-  --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint --cone-deg 90
+if [[ "$MINUTES" != 0 ]]; then  # MINUTES=0 EVAL=1: evaluate the latest stretch's model, train nothing
+  MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out runs/rung-b \
+    --steps "$STEPS" --val-objects 0 --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" \
+    --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint --cone-deg 90
+fi
 
 if [[ "${EVAL:-0}" == 1 ]]; then
   SEED="${SEED:-0}"
