@@ -91,10 +91,9 @@ def main(argv: list[str] | None = None) -> int:
             ap.error("--runs needs --checkpoint (the step of the evaluated model)")
         step = checkpoint_step(args.checkpoint)
         new = pd.DataFrame([row for run in runs for row in rows_of(run, step)], columns=COLUMNS)
-        keys = ["step", "hand", "seed"]
-        curve = pd.concat([curve.merge(new[keys], on=keys, how="left", indicator=True)
-                           .query("_merge == 'left_only'").drop(columns="_merge"), new])
-        curve = curve.sort_values(["step", "hand", "seed"]).reset_index(drop=True)
+        keys = ["step", "hand", "seed"]  # a point evaluated again replaces the old one
+        curve = (pd.concat([curve, new]).drop_duplicates(keys, keep="last")
+                 .sort_values(keys).reset_index(drop=True))
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.csv.with_suffix(".csv.tmp")
         curve.to_csv(tmp, index=False)
