@@ -16,7 +16,8 @@ from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch, problems
 from ggn_bench.generators.registry import available_methods, create_generator
 from ggn_bench.hands import load_hand
-from tests.baselines.test_dro_training import TINY, make_set, point_object, tiny_run_config
+from tests.baselines.test_dro_training import TINY, tiny_run_config
+from tests.synthetic import facing_set, point_object
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,8 @@ def tiny_checkpoint(tmp_path_factory, sphere) -> str:
     hands = {h: load_hand(h) for h in ("barrett", "allegro")}
     objects = {"sphere": sphere, "box": point_object("box", "box", 0.03, seed=1)}
     out = tmp_path_factory.mktemp("dro-run")
-    DROTrainer(tiny_run_config(out, steps=4, val_objects=0), make_set(hands, objects), hands, model_config=TINY).run()
+    DROTrainer(tiny_run_config(out, steps=4, val_objects=0), facing_set(hands, objects, 12), hands,
+               model_config=TINY).run()
     return str(out / "model.pt")
 
 

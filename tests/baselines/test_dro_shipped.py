@@ -12,7 +12,7 @@ from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import create_generator
 from ggn_bench.hands import load_hand
 from tests.baselines.shipped import check_shipped
-from tests.baselines.test_dro_training import point_object
+from tests.synthetic import point_object
 
 
 def test_the_shipped_checkpoint_is_the_cpu_budget_trained_on_the_training_hands():

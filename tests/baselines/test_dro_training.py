@@ -12,7 +12,6 @@ import json
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -26,54 +25,14 @@ from baselines.dro_grasp.data import OBJECT_NOISE_STD, DROSampler
 from baselines.dro_grasp.train import DROTrainer, read_log
 from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.errors import GGNError
-from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands import load_hand
+from tests.synthetic import facing_grasps, facing_set, point_object
 
 TINY = DROConfig(name="tiny", emb_dim=32, latent_dim=8, n_robot_points=96, n_object_points=64, k_encoder=8,
                  encoder_conv_dims=(8, 8, 16, 16, 32), k_cvae=6, cvae_conv_dims=(8, 8, 16, 16),
                  cvae_head_dims=(32, 16), transformer_heads=2, transformer_ff_dim=64, kernel_hidden=(24, 12),
                  kernel_chunk=32, lr=1e-3)
 HANDS = ("barrett", "allegro")
-
-
-def point_object(name: str, kind: str, size: float = 0.04, n: int = 512, seed: int = 0) -> SimpleNamespace:
-    """A centred sphere or box point cloud with outward normals (ObjectAsset-like)."""
-    rng = np.random.default_rng(seed)
-    if kind == "sphere":
-        d = rng.normal(size=(n, 3))
-        normals = d / np.linalg.norm(d, axis=1, keepdims=True)
-        points = normals * size
-    else:
-        face = rng.integers(0, 6, n)
-        axis, sign = face // 2, np.where(face % 2 == 0, 1.0, -1.0)
-        points = rng.uniform(-size, size, (n, 3))
-        points[np.arange(n), axis] = sign * size
-        normals = np.zeros((n, 3))
-        normals[np.arange(n), axis] = sign
-    return SimpleNamespace(name=name, points=points.astype(np.float32), normals=normals.astype(np.float32),
-                           mesh=None, convex_parts=[])
-
-
-def synthetic_grasps(hand, obj, n: int, seed: int) -> pd.DataFrame:
-    """Palms (+z towards the object centre) just off the object, random in-limit joints."""
-    rng = np.random.default_rng(seed)
-    d = rng.normal(size=(n, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    z = -d
-    a = rng.normal(size=(n, 3))
-    x = a - (a * z).sum(1, keepdims=True) * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, np.cross(z, x), z
-    T[:, :3, 3] = d * (np.abs(obj.points).max() + 0.01)
-    q = rng.uniform(hand.lower, hand.upper, (n, hand.dof))
-    return pd.DataFrame({"hand": hand.name, "object": obj.name, "palm_pose": list(matrix_to_pose(T)), "q": list(q)})
-
-
-def make_set(hands: dict, objects: dict, per_pair: int = 12) -> TrainingSet:
-    frames = [synthetic_grasps(h, o, per_pair, seed=i)
-              for i, (h, o) in enumerate((h, o) for h in hands.values() for o in objects.values())]
-    return TrainingSet.from_frame(pd.concat(frames, ignore_index=True), load=objects.__getitem__)
 
 
 def tiny_run_config(out: Path, steps: int = 8, **kw) -> DROTrainConfig:
@@ -97,7 +56,7 @@ def hands() -> dict:
 
 @pytest.fixture(scope="module")
 def tiny_set(hands, objects) -> TrainingSet:
-    return make_set(hands, objects)
+    return facing_set(hands, objects, 12)
 
 
 def _trainer(tmp: Path, tiny_set, hands, **kw) -> DROTrainer:
@@ -129,9 +88,9 @@ def test_batches_mix_hands_and_follow_upstream_sampling(tiny_set, hands, objects
 def test_grasps_are_drawn_grasp_weighted_after_a_uniform_hand(hands, objects) -> None:
     """Upstream: random.choice over the hand's (q, object) records, so an object with 3x the grasps
     is drawn 3x as often; the hand itself uniformly (CMapDataset.py:85-91)."""
-    frames = [synthetic_grasps(hands["barrett"], objects["sphere"], 30, 0),
-              synthetic_grasps(hands["barrett"], objects["box"], 10, 1),
-              synthetic_grasps(hands["allegro"], objects["box"], 4, 2)]
+    frames = [facing_grasps(hands["barrett"], objects["sphere"], 30, 0),
+              facing_grasps(hands["barrett"], objects["box"], 10, 1),
+              facing_grasps(hands["allegro"], objects["box"], 4, 2)]
     ts = TrainingSet.from_frame(pd.concat(frames, ignore_index=True), load=objects.__getitem__)
     s = DROSampler(ts.pairs, objects, hands, n_robot_points=96, n_object_points=64)
     draws = s._draw(4000, torch.Generator().manual_seed(1))

@@ -14,13 +14,8 @@ from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import GraspBatch, problems
 from ggn_bench.generators.registry import available_methods, create_generator
 from ggn_bench.hands import load_hand
-from tests.baselines.test_gendex_training import (
-    TINY,
-    make_set,
-    mesh_object,
-    run_config,
-    upstream_layout_state_dict,
-)
+from tests.baselines.test_gendex_training import TINY, run_config, upstream_layout_state_dict
+from tests.synthetic import facing_set, mesh_object
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +28,7 @@ def tiny_checkpoint(tmp_path_factory, sphere) -> str:
     hands = {h: load_hand(h) for h in ("barrett", "allegro")}
     objects = {"sphere": sphere, "box": mesh_object("box", "box", 0.03)}
     out = tmp_path_factory.mktemp("gdx-run")
-    GenDexTrainer(run_config(out, epochs=1, val_objects=0), make_set(hands, objects, 3), hands,
+    GenDexTrainer(run_config(out, epochs=1, val_objects=0), facing_set(hands, objects, 3), hands,
                   model_config=TINY).run()
     return str(out / "best.pt")
 

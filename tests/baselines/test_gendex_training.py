@@ -12,13 +12,9 @@ import math
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
-import numpy as np
-import pandas as pd
 import pytest
 import torch
-import trimesh
 
 from baselines.gendexgrasp.checkpoint import load_model, read_checkpoint
 from baselines.gendexgrasp.cli import GenDexTrainConfig
@@ -29,43 +25,14 @@ from baselines.gendexgrasp.network import PointNetCVAE, build_model, count_param
 from baselines.gendexgrasp.train import GenDexTrainer, read_log
 from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.errors import GGNError
-from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands import load_hand
+from tests.synthetic import facing_set, mesh_object
 
 TINY = GenDexConfig(name="tiny", latent_dim=8, encoder_dims=(4, 16, 32), pointwise_dims=(3, 16, 16),
                     global_dims=(16, 32), decoder_dims=(16 + 32 + 8, 32, 16, 1), n_object_points=128,
                     train_points=128, batch_size=4, epochs=2, lr=1e-3, points_per_link=16,
                     points_per_link_shadow=8, barrett_palm_volume_samples=64, particles=4, iterations=3)
 HANDS = ("barrett", "allegro")
-
-
-def mesh_object(name: str, kind: str, size: float = 0.04) -> SimpleNamespace:
-    mesh = trimesh.creation.icosphere(2, radius=size) if kind == "sphere" else trimesh.creation.box([2 * size] * 3)
-    pts, faces = trimesh.sample.sample_surface(mesh, 256, seed=0)
-    return SimpleNamespace(name=name, mesh=mesh, points=np.asarray(pts, np.float32),
-                           normals=np.asarray(mesh.face_normals[faces], np.float32), convex_parts=[mesh])
-
-
-def synthetic_grasps(hand, obj, n: int, seed: int) -> pd.DataFrame:
-    """Palms (+z towards the object centre) just off the object, random in-limit joints."""
-    rng = np.random.default_rng(seed)
-    d = rng.normal(size=(n, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    z = -d
-    a = rng.normal(size=(n, 3))
-    x = a - (a * z).sum(1, keepdims=True) * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, np.cross(z, x), z
-    T[:, :3, 3] = d * (np.abs(obj.points).max() + 0.01)
-    q = rng.uniform(hand.lower, hand.upper, (n, hand.dof))
-    return pd.DataFrame({"hand": hand.name, "object": obj.name, "palm_pose": list(matrix_to_pose(T)), "q": list(q)})
-
-
-def make_set(hands: dict, objects: dict, per_pair: int = 6) -> TrainingSet:
-    frames = [synthetic_grasps(h, o, per_pair, seed=i)
-              for i, (h, o) in enumerate((h, o) for h in hands.values() for o in objects.values())]
-    return TrainingSet.from_frame(pd.concat(frames, ignore_index=True), load=objects.__getitem__)
 
 
 def run_config(out: Path, **kw) -> GenDexTrainConfig:
@@ -87,7 +54,7 @@ def hands() -> dict:
 
 @pytest.fixture(scope="module")
 def tiny_set(hands, objects) -> TrainingSet:
-    return make_set(hands, objects)
+    return facing_set(hands, objects, 6)
 
 
 # ---- network and loss --------------------------------------------------------------------------------

@@ -13,7 +13,6 @@ import dataclasses
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -32,45 +31,11 @@ from ggn_bench.data.training_set import TrainingSet
 from ggn_bench.errors import GGNError
 from ggn_bench.generators.grasp import problems
 from ggn_bench.generators.registry import available_methods
-from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.hands import load_hand
 from tests.baselines.test_tro_network import TINY
+from tests.synthetic import facing_grasps, point_object
 
 HANDS = ("barrett", "allegro")
-
-
-def point_object(name: str, kind: str, size: float = 0.04, n: int = 256, seed: int = 0) -> SimpleNamespace:
-    """A centred sphere or box point cloud with outward normals (ObjectAsset-like)."""
-    rng = np.random.default_rng(seed)
-    if kind == "sphere":
-        d = rng.normal(size=(n, 3))
-        normals = d / np.linalg.norm(d, axis=1, keepdims=True)
-        points = normals * size
-    else:
-        face = rng.integers(0, 6, n)
-        axis, sign = face // 2, np.where(face % 2 == 0, 1.0, -1.0)
-        points = rng.uniform(-size, size, (n, 3))
-        points[np.arange(n), axis] = sign * size
-        normals = np.zeros((n, 3))
-        normals[np.arange(n), axis] = sign
-    return SimpleNamespace(name=name, points=points.astype(np.float32), normals=normals.astype(np.float32),
-                           mesh=None, convex_parts=[])
-
-
-def synthetic_grasps(hand, obj, n: int, seed: int) -> pd.DataFrame:
-    """Palms (+z towards the object centre) just off the object, random in-limit joints."""
-    rng = np.random.default_rng(seed)
-    d = rng.normal(size=(n, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    z = -d
-    a = rng.normal(size=(n, 3))
-    x = a - (a * z).sum(1, keepdims=True) * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, np.cross(z, x), z
-    T[:, :3, 3] = d * (np.abs(obj.points).max() + 0.01)
-    q = rng.uniform(hand.lower, hand.upper, (n, hand.dof))
-    return pd.DataFrame({"hand": hand.name, "object": obj.name, "palm_pose": list(matrix_to_pose(T)), "q": list(q)})
 
 
 @pytest.fixture(scope="module")
@@ -80,13 +45,13 @@ def hands():
 
 @pytest.fixture(scope="module")
 def objects():
-    return {"sphere": point_object("sphere", "sphere"), "box": point_object("box", "box", 0.03, seed=1),
-            "ball": point_object("ball", "sphere", 0.05, seed=2)}
+    return {"sphere": point_object("sphere", "sphere", n=256), "box": point_object("box", "box", 0.03, n=256, seed=1),
+            "ball": point_object("ball", "sphere", 0.05, n=256, seed=2)}
 
 
 @pytest.fixture(scope="module")
 def data(hands, objects) -> TrainingSet:
-    frames = [synthetic_grasps(hands[h], objects[o], 6, seed=i * 3 + j)
+    frames = [facing_grasps(hands[h], objects[o], 6, seed=i * 3 + j)
               for i, h in enumerate(HANDS) for j, o in enumerate(objects)]
     return TrainingSet.from_frame(pd.concat(frames, ignore_index=True), load=lambda n: objects[n])
 

@@ -16,8 +16,9 @@ import torch
 
 from baselines.gendexgrasp.generator import SHIPPED, GenDexGraspGenerator
 from ggn_bench.hands import load_hand
-from tests.baselines.test_gendex_training import mesh_object, upstream_layout_state_dict
+from tests.baselines.test_gendex_training import upstream_layout_state_dict
 from tests.benchmarks.generation import bench_generation, shipped_or_random
+from tests.synthetic import mesh_object
 
 
 def _random_cvae(path):

@@ -24,7 +24,8 @@ from ggn_bench.graspgraphnet.model import GraspGraphNet
 from ggn_bench.graspgraphnet.train import Trainer
 from ggn_bench.hands import load_hand
 from tests.benchmarks.generation import bench_generation
-from tests.graspgraphnet.conftest import point_object, synthetic_grasps
+from tests.graspgraphnet.conftest import synthetic_grasps
+from tests.synthetic import point_object
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +42,7 @@ def checkpoint_path(tmp_path_factory):
                          ids=["K1", "K3", "K10", "K3-refine"])
 def test_bench_generate(benchmark, checkpoint_path, steps, refine, batch):
     torch.set_num_threads(1)
-    hand, obj = load_hand("allegro"), point_object("sphere", "sphere")
+    hand, obj = load_hand("allegro"), point_object("sphere", "sphere", n=1024)
     obj.convex_parts = [trimesh.creation.icosphere(subdivisions=3, radius=0.04)]  # for the refinement's SDF
     gen = GraspGraphNetGenerator(checkpoint=str(checkpoint_path), steps=steps, refine=refine)
     bench_generation(benchmark, gen, hand, obj, batch, rounds=10 if batch == 1 else 3,
@@ -54,7 +55,8 @@ def test_bench_generate(benchmark, checkpoint_path, steps, refine, batch):
 def test_bench_training_samples_per_s(benchmark, tmp_path, bf16):
     torch.set_num_threads(1)
     hands = {"allegro": load_hand("allegro")}
-    objs = {f"o{i}": point_object(f"o{i}", "sphere" if i % 2 else "box", 0.03 + 0.004 * i, seed=i) for i in range(8)}
+    objs = {f"o{i}": point_object(f"o{i}", "sphere" if i % 2 else "box", 0.03 + 0.004 * i, n=1024, seed=i)
+            for i in range(8)}
     df = pd.concat([synthetic_grasps(hands["allegro"], o, 64, i) for i, o in enumerate(objs.values())])
     cfg = TrainConfig(data=(), hands=("allegro",), out=str(tmp_path), steps=100, objects_per_batch=8,
                       grasps_per_object=32, bf16=bf16)

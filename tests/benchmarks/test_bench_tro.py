@@ -14,8 +14,8 @@ from baselines.tro_grasp.config import cpu_budget
 from baselines.tro_grasp.generator import TROGraspGenerator
 from baselines.tro_grasp.network import build_model
 from ggn_bench.hands import load_hand
-from tests.baselines.test_dro_training import point_object
 from tests.benchmarks.generation import bench_generation, shipped_or_random
+from tests.synthetic import point_object
 
 
 @pytest.fixture(scope="module")

@@ -15,27 +15,9 @@ from ggn_bench.geometry import matrix_to_pose
 from ggn_bench.graspgraphnet.config import ModelConfig, TrainConfig
 from ggn_bench.graspgraphnet.flow import start_palms
 from ggn_bench.hands import load_hand
+from tests.synthetic import point_object
 
 torch.set_num_threads(1)
-
-
-def point_object(name: str, kind: str, size: float = 0.04, n: int = 1024, seed: int = 0) -> SimpleNamespace:
-    """A centred sphere or box point cloud with outward normals and curvature."""
-    rng = np.random.default_rng(seed)
-    if kind == "sphere":
-        d = rng.normal(size=(n, 3))
-        normals = d / np.linalg.norm(d, axis=1, keepdims=True)
-        points, curv = normals * size, np.full(n, 1.0 / size)
-    else:
-        face = rng.integers(0, 6, n)
-        axis, sign = face // 2, np.where(face % 2 == 0, 1.0, -1.0)
-        points = rng.uniform(-size, size, (n, 3))
-        points[np.arange(n), axis] = sign * size
-        normals = np.zeros((n, 3))
-        normals[np.arange(n), axis] = sign
-        curv = np.zeros(n)
-    return SimpleNamespace(name=name, points=points.astype(np.float32), normals=normals.astype(np.float32),
-                           curvature=curv.astype(np.float32), mesh=None, convex_parts=[])
 
 
 def synthetic_grasps(hand, obj, n: int, seed: int) -> pd.DataFrame:
@@ -48,7 +30,7 @@ def synthetic_grasps(hand, obj, n: int, seed: int) -> pd.DataFrame:
 
 @pytest.fixture(scope="session")
 def objects() -> dict[str, SimpleNamespace]:
-    return {"sphere": point_object("sphere", "sphere"), "box": point_object("box", "box", 0.03, seed=1)}
+    return {"sphere": point_object("sphere", "sphere", n=1024), "box": point_object("box", "box", 0.03, n=1024, seed=1)}
 
 
 @pytest.fixture(scope="session")
