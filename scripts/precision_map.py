@@ -15,7 +15,8 @@ trial, where a run folder takes 19 KB per pair), and a condition found there is 
 rerun the same command to continue, on a fresh clone too. The tables, the error table and the plot go
 to --out (results/precision-map/ by default).
 
-    python scripts/precision_map.py --hands barrett,allegro,shadow --objects-per-hand 30 --grasps 10
+    python scripts/precision_map.py --hands barrett,allegro,shadow,leap --objects-per-hand 30 --grasps 10 \
+        --ggn-opt allow_unseen_hands=true   # the shipped model has not seen LEAP: its errors there are zero-shot
 """
 
 from __future__ import annotations
@@ -181,6 +182,9 @@ def main() -> None:
     ap.add_argument("--ggn-objects", default=None,
                     help="measure the model's errors on these objects only (its training objects), comma-separated")
     ap.add_argument("--label", default="shipped", help="name of that model in the tables")
+    ap.add_argument("--ggn-opt", action="append", default=[], metavar="KEY=VALUE",
+                    help="a GraspGraphNet option for its generation run (repeatable), e.g. "
+                         "allow_unseen_hands=true for a hand the model was not trained on (LEAP, zero-shot)")
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "precision")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "precision-map")
     args = ap.parse_args()
@@ -199,6 +203,7 @@ def main() -> None:
                 rows = run("replay", hand, objects, f"{option}-{size}", args, {**replay, option: size}, trials)
                 table.append({"hand": hand, "kind": kind, "size": float(size), **held_among(rows, base)})
         ggn_opts = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+        ggn_opts.update(opt.split("=", 1) for opt in args.ggn_opt)
         ggn_objects = args.ggn_objects.split(",") if args.ggn_objects else objects
         generated = run("graspgraphnet", hand, ggn_objects, f"ggn-{args.label}", args, ggn_opts, trials)
         err = measured_errors(ds, hand, generated)
