@@ -7,11 +7,9 @@ Each test fails on the code before the fix (traceback, KeyError, a silent NaN, a
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +22,7 @@ from ggn_bench.errors import GGNError
 from ggn_bench.paths import REPO_DIR
 from ggn_bench.store import TRIAL_SCHEMA, RunMeta, open_run
 from tests.clirun import cli
+from tests.scripts import load_script
 from tests.test_robustness_38 import refused
 
 ALLEGRO_DOF = 16
@@ -399,13 +398,7 @@ def test_the_open_shell_rule():
 # ---- cause 7: the page's cost in the number of runs -----------------------------------------------------
 def _bench_script():
     """scripts/measurements/bench_report_scale.py as a module (scripts/ is no package)."""
-    if "bench_report_scale" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("bench_report_scale",
-                                                      REPO_DIR / "scripts" / "measurements" / "bench_report_scale.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module  # its dataclass looks its module up there
-        spec.loader.exec_module(module)
-    return sys.modules["bench_report_scale"]
+    return load_script(REPO_DIR / "scripts" / "measurements" / "bench_report_scale.py")
 
 
 def test_the_scale_bench_runs_at_a_small_size(tmp_path):

@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import torch
 
 from ggn_bench import paths
 from ggn_bench.hands import load_hand
+from tests.scripts import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("contact_candidates", paths.hands_dir() / "contact_candidates.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(paths.hands_dir() / "contact_candidates.py")
 
 
 def test_committed_candidates_are_up_to_date():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,17 +10,14 @@ import pytest
 import torch
 
 from ggn_bench.store import TRIAL_SCHEMA, RunMeta, open_run
+from tests.scripts import load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "measurements" / "ggn_rung_curve.py"
 
 
 @pytest.fixture(scope="module")
 def curve_script():
-    spec = importlib.util.spec_from_file_location("ggn_rung_curve", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT)
 
 
 def make_run(root: Path, hand: str, seed: int, successes: list[bool]) -> Path:

@@ -4,7 +4,6 @@ literature when those are present in ../shared/data/hands."""
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -14,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+
+from tests.scripts import load_script
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "hands" / "build_descriptions.py"
@@ -37,11 +38,7 @@ COUNTS = {
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("ggn_build_descriptions", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "ggn_build_descriptions")
 
 
 def _urdf(key: str) -> Path:
