@@ -37,7 +37,7 @@ from ggn_bench.data.format import GraspDataset  # noqa: E402
 from ggn_bench.generators.perturb import grasp_errors, nearest_references  # noqa: E402
 from ggn_bench.hands import load_hand  # noqa: E402
 from ggn_bench.stats import wilson_interval  # noqa: E402
-from ggn_bench.store import find_run, read_chunks  # noqa: E402
+from ggn_bench.store import find_runs, load_meta, read_chunks  # noqa: E402
 
 SWEEPS = {  # kind -> (option, sizes, unit)
     "translation": ("translate_mm", (1, 2, 5, 10), "mm"),
@@ -79,6 +79,23 @@ class Trials:
         tmp.replace(self.path)
 
 
+def condition_run(out: Path, method: str, seed: int, grasps: int, options: dict[str, object]) -> Path | None:
+    """The run under a condition's folder made with these options, or None. A folder can also
+    keep runs of an earlier call under other options (a model since retrained, a typo fixed);
+    those are left alone, not read. Options compare as text, since ``--opt`` parses its values
+    (``true`` is read back as True)."""
+    def text(opts: dict[str, object]) -> dict[str, str]:
+        return {k: str(v).lower() for k, v in opts.items()}
+
+    if not out.is_dir():
+        return None
+    for path in find_runs([out]):
+        meta = load_meta(path)
+        if (meta.method, meta.seed, meta.grasps) == (method, seed, grasps) and text(meta.options) == text(options):
+            return path
+    return None
+
+
 def run(method: str, hand: str, objects: list[str], condition: str, args, options: dict[str, object],
         trials: Trials) -> pd.DataFrame:
     """One condition's trial rows: from the committed table, else from a resumable ``ggn-bench run``."""
@@ -86,8 +103,8 @@ def run(method: str, hand: str, objects: list[str], condition: str, args, option
         return done
     out = args.runs / hand / condition
     expected = len(objects) * args.grasps
-    if (out / "meta.json").is_file() or any(out.glob("*/meta.json")):  # a run of an earlier call
-        rows = read_chunks(find_run(out))
+    if (earlier := condition_run(out, method, args.seed, args.grasps, options)) is not None:  # an earlier call's
+        rows = read_chunks(earlier)
         if len(rows) == expected:
             trials.put(hand, condition, rows, with_grasps=method != "replay")
             return rows
@@ -97,7 +114,9 @@ def run(method: str, hand: str, objects: list[str], condition: str, args, option
         cmd += ["--opt", f"{key}={value}"]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    rows = read_chunks(find_run(out))
+    if (made := condition_run(out, method, args.seed, args.grasps, options)) is None:
+        raise SystemExit(f"precision_map.py: {out}: ggn-bench run left no run of {method} with {options}")
+    rows = read_chunks(made)
     trials.put(hand, condition, rows, with_grasps=method != "replay")
     return rows
 

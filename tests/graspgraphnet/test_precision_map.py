@@ -78,3 +78,27 @@ def test_error_sizes(pm):
     np.testing.assert_allclose(got["joint_rms_rad"], [0.1, 0.15], atol=1e-12)
     np.testing.assert_allclose(got["joint_max_rad"], [0.1, 0.3], atol=1e-12)
     assert got["surface_mm"].tolist() == [7.0, 2.0]
+
+
+def test_a_condition_reads_only_the_run_made_with_its_options(pm, tmp_path):
+    """A condition's folder may keep a run of an earlier call under other options (the model
+    since retrained); the map reads the run of its own options and never the other one."""
+    from ggn_bench.store import RunMeta, open_run
+
+    def make(options: dict) -> Path:
+        meta = RunMeta(method="graspgraphnet", method_version="1", options=options, protocol={}, protocol_hash="p0",
+                       seed=0, grasps=10)
+        return open_run(tmp_path / "ggn-v3", meta).path
+
+    old = make({"checkpoint": "runs/rung-b/model.pt"})
+    new = make({"checkpoint": "runs/rung-c/model.pt", "allow_unseen_hands": True})
+    folder = tmp_path / "ggn-v3"
+    assert old != new and len(list(folder.iterdir())) == 2
+    # --opt parses `true` into True: the text of the options is what is compared
+    want = {"checkpoint": "runs/rung-c/model.pt", "allow_unseen_hands": "true"}
+    assert pm.condition_run(folder, "graspgraphnet", 0, 10, want) == new
+    assert pm.condition_run(folder, "graspgraphnet", 0, 10, {"checkpoint": "runs/rung-b/model.pt"}) == old
+    assert pm.condition_run(folder, "graspgraphnet", 0, 10, {"checkpoint": "runs/other.pt"}) is None
+    assert pm.condition_run(folder, "graspgraphnet", 1, 10, want) is None  # another seed
+    assert pm.condition_run(folder, "replay", 0, 10, want) is None
+    assert pm.condition_run(tmp_path / "absent", "graspgraphnet", 0, 10, want) is None
