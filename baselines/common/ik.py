@@ -125,14 +125,8 @@ class PositionIK:
         """Fit ``q`` and the root pose from ``q0`` (B, J) (clamped into the limits) and ``root0``
         (B, 4, 4) so that the target frames' origins reach ``targets`` (B, K, 3)."""
         B, K = targets.shape[:2]
-        if K != len(self.frames):
-            raise ValueError(f"targets has {K} frames, the solver was built for {len(self.frames)}")
-        if q0.shape != (B, self.hand.dof) or root0.shape != (B, 4, 4):
-            raise ValueError(f"q0 must be (B, {self.hand.dof}) and root0 (B, 4, 4) for B = {B}, got "
-                             f"{tuple(q0.shape)}, {tuple(root0.shape)}")
+        lo, hi = check_inputs(self.hand, len(self.frames), targets, q0, root0)
         dt, dev = targets.dtype, targets.device
-        lo = torch.as_tensor(self.hand.lower, dtype=dt, device=dev)
-        hi = torch.as_tensor(self.hand.upper, dtype=dt, device=dev)
         q = torch.minimum(torch.maximum(q0.to(dt), lo), hi)
         root = root0.to(dt).clone()
         n = 6 + self.hand.dof
@@ -182,6 +176,21 @@ class PositionIK:
         new[:, :3, 3] = root[:, :3, 3] + v
         q_new = torch.minimum(torch.maximum(q + step[:, 6:], lo), hi)
         return q_new, new
+
+
+def check_inputs(hand: HandModel, frames: int, targets: torch.Tensor, q0: torch.Tensor,
+                 root0: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Refuse targets, ``q0`` and ``root0`` of shapes a solver for ``frames`` target frames of
+    ``hand`` cannot take (naming them), and give the joint limits in the targets' dtype and device."""
+    B, K = targets.shape[:2]
+    if K != frames:
+        raise ValueError(f"targets has {K} frames, the solver was built for {frames}")
+    if q0.shape != (B, hand.dof) or root0.shape != (B, 4, 4):
+        raise ValueError(f"q0 must be (B, {hand.dof}) and root0 (B, 4, 4) for B = {B}, got "
+                         f"{tuple(q0.shape)}, {tuple(root0.shape)}")
+    lo = torch.as_tensor(hand.lower, dtype=targets.dtype, device=targets.device)
+    hi = torch.as_tensor(hand.upper, dtype=targets.dtype, device=targets.device)
+    return lo, hi
 
 
 def _box_step(A: torch.Tensor, g: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor,

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
-from baselines.common.ik import IKResult, PositionIK
+from baselines.common.ik import IKResult, PositionIK, check_inputs
 from ggn_bench.api import HandModel
 
 
@@ -77,15 +77,9 @@ class LMPositionIK:
         """Fit ``q`` (B, J) and root poses (B, 4, 4) from ``q0`` and ``root0`` so that the target
         links' origins reach ``targets`` (B, K, 3).  ``q`` is not clamped (upstream's limits are a
         soft cost); ``IKResult.residual`` / ``max_error`` are unweighted distances (m)."""
-        B, K = targets.shape[:2]
-        if K != len(self.frames):
-            raise ValueError(f"targets has {K} frames, the solver was built for {len(self.frames)}")
-        if q0.shape != (B, self.hand.dof) or root0.shape != (B, 4, 4):
-            raise ValueError(f"q0 must be (B, {self.hand.dof}) and root0 (B, 4, 4) for B = {B}, got "
-                             f"{tuple(q0.shape)}, {tuple(root0.shape)}")
+        B = targets.shape[0]
+        lo, hi = check_inputs(self.hand, len(self.frames), targets, q0, root0)
         dt, dev = targets.dtype, targets.device
-        lo = torch.as_tensor(self.hand.lower, dtype=dt, device=dev)
-        hi = torch.as_tensor(self.hand.upper, dtype=dt, device=dev)
         q, root = q0.to(dt).clone(), root0.to(dt).clone()
         lam = torch.full((B,), config.lambda_initial, dtype=dt, device=dev)
         r, _ = self._residual(q, root, targets, lo, hi, config, with_jacobian=False)

@@ -309,3 +309,21 @@ def test_ik_with_fewer_targets_than_dof():
     res = ik.solve(targets, torch.as_tensor(hand.random_q(8, seed=27)),
                    _perturbed_root(root, seed=28, max_angle=np.pi / 6, trans=0.05))
     assert (res.max_error < 2e-3).double().mean() >= 0.75
+
+
+@pytest.mark.parametrize("solver", ["newton", "lm"])
+def test_both_ik_solvers_refuse_inputs_of_the_wrong_shape_naming_them(solver):
+    from baselines.common import LMPositionIK
+
+    hand = load_hand("allegro")
+    links = ["link_3.0_tip", "link_7.0_tip"]
+    ik = PositionIK(hand, links) if solver == "newton" else LMPositionIK(hand, links)
+    q0, root0 = torch.zeros(4, hand.dof, dtype=torch.float64), torch.eye(4, dtype=torch.float64).repeat(4, 1, 1)
+    with pytest.raises(ValueError, match="targets has 3 frames, the solver was built for 2"):
+        ik.solve(torch.zeros(4, 3, 3, dtype=torch.float64), q0, root0)
+    with pytest.raises(ValueError, match=rf"q0 must be \(B, {hand.dof}\) .* for B = 4, got \(4, 3\)"):
+        ik.solve(torch.zeros(4, 2, 3, dtype=torch.float64), q0[:, :3], root0)
+    with pytest.raises(ValueError, match=r"got .*, \(3, 4, 4\)"):
+        ik.solve(torch.zeros(4, 2, 3, dtype=torch.float64), q0, root0[:3])
+    res = ik.solve(torch.zeros(4, 2, 3, dtype=torch.float64), q0, root0)  # the right shapes run
+    assert res.q.shape == (4, hand.dof)
