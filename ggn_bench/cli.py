@@ -33,6 +33,8 @@ COMMANDS: dict[str, str] = {
     "report": "ggn_bench.report.cli:report_command",
     "check": "ggn_bench.report.cli:check_command",
     "verify": "ggn_bench.bench.cli:verify_command",
+    "pack": "ggn_bench.bench.cli:pack_command",
+    "unpack": "ggn_bench.bench.cli:unpack_command",
     "render": "ggn_bench.render.cli:render_command",
     "metrics": "ggn_bench.metrics.cli:metrics_command",
 }

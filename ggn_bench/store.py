@@ -280,23 +280,30 @@ def load_meta(run_dir: Path) -> RunMeta:
     """A run's ``meta.json``; a foreign or damaged one is an error naming the file (and field)."""
     meta_file = Path(run_dir) / "meta.json"
     try:
-        d = json.loads(meta_file.read_text(encoding="utf-8"))
+        data = meta_file.read_bytes()
     except FileNotFoundError:
         raise GGNError(f"{run_dir}: not a results run (no meta.json)") from None
+    return meta_from_json(data, meta_file)
+
+
+def meta_from_json(data: bytes, source: Path | str) -> RunMeta:
+    """The RunMeta in ``data`` (a meta.json's bytes); a damaged one is an error naming ``source``."""
+    try:
+        d = json.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
-        raise GGNError(f"{meta_file}: unreadable run metadata (not UTF-8 text, byte {exc.start})") from None
+        raise GGNError(f"{source}: unreadable run metadata (not UTF-8 text, byte {exc.start})") from None
     except json.JSONDecodeError as exc:
-        raise GGNError(f"{meta_file}: unreadable run metadata ({exc})") from None
+        raise GGNError(f"{source}: unreadable run metadata ({exc})") from None
     if not isinstance(d, dict):
-        raise GGNError(f"{meta_file}: unreadable run metadata (a JSON object is expected, got {type(d).__name__})")
-    _check_meta_types(meta_file, d)
+        raise GGNError(f"{source}: unreadable run metadata (a JSON object is expected, got {type(d).__name__})")
+    _check_meta_types(source, d)
     try:
         return RunMeta(**d)
     except TypeError as exc:
-        raise GGNError(f"{meta_file}: unreadable run metadata ({exc})") from None
+        raise GGNError(f"{source}: unreadable run metadata ({exc})") from None
 
 
-def _check_meta_types(meta_file: Path, d: dict[str, Any]) -> None:
+def _check_meta_types(meta_file: Path | str, d: dict[str, Any]) -> None:
     """Refuse a field of the wrong JSON type (``options`` a list, ``seed`` a string): it would
     fail later, far from the file, or silently change what the run means."""
     for key, types in _META_TYPES.items():

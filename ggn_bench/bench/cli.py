@@ -1,4 +1,5 @@
-"""``ggn-bench run``, ``methods`` and ``verify``: parse, resolve names, show progress, print a summary."""
+"""``ggn-bench run``, ``methods``, ``verify``, ``pack`` and ``unpack``: parse, resolve names, show progress,
+print a summary."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from rich.progress import (
 )
 
 from ggn_bench.bench.run import RunConfig, run_benchmark
+from ggn_bench.errors import GGNError
 from ggn_bench.generators.registry import parse_options
 from ggn_bench.ranges import COUNT, FRACTION, POSITIVE, SEED, Range, number_option
 from ggn_bench.sim.protocol import Protocol
@@ -199,3 +201,40 @@ def verify_command(
     typer.echo(result.summary(), nl=False)
     if not result.passed:
         raise typer.Exit(1)
+
+
+def pack_command(
+    runs: Annotated[list[Path], typer.Argument(help="Run folders, or folders holding runs.", show_default=False)],
+    to: Annotated[Path, typer.Option("--to", help="Folder of the archives (one <run_id>.run.parquet per run).",
+                                     show_default=False)],
+) -> None:
+    """Pack each run into one Parquet file to commit (about 0.3 KB per trial); `unpack` restores it.
+
+    An archive that already holds pairs the run lacks is refused, so packing never drops trials."""
+    from ggn_bench.archive import archive_path, pack_run
+    from ggn_bench.store import find_runs, load_meta
+
+    found = find_runs(runs)
+    if not found:
+        raise GGNError(f"no results runs under {', '.join(map(str, runs))}")
+    for run_dir in found:
+        packed = pack_run(run_dir, archive_path(to, load_meta(run_dir).run_id))
+        print(f"{packed.archive}\t{packed.pairs} pairs\t{packed.trials} trials\t{packed.bytes / 1024:.0f} KiB")
+
+
+def unpack_command(
+    archives: Annotated[list[Path], typer.Argument(help="Run archives (*.run.parquet), or folders holding them.",
+                                                   show_default=False)],
+    to: Annotated[Path, typer.Option("--to", help="Results root to write the runs under (root/<run_id>).",
+                                     show_default=False)],
+) -> None:
+    """Restore packed runs as ordinary run folders (`run` resumes them, `report` reads them);
+    pairs the run already holds are kept as they are."""
+    from ggn_bench.archive import SUFFIX, unpack_archive
+
+    files = [f for a in archives for f in (sorted(a.glob(f"*{SUFFIX}")) if a.is_dir() else [a])]
+    if not files:
+        raise GGNError(f"no run archives (*{SUFFIX}) in {', '.join(map(str, archives))}")
+    for archive in files:
+        done = unpack_archive(archive, to)
+        print(f"{done.run_dir}\t{done.written} pairs written\t{done.kept} already there")
