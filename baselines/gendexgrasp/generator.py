@@ -24,7 +24,7 @@ from upstream is listed in the batch's ``info["deviations"]``.
 
 Options (``--opt key=value``): ``checkpoint`` (a project checkpoint from
 ``ggn-bench train gendexgrasp``, or upstream's ``pointnet_cvae_model.pth``; default the shipped
-``weights/cvae.pt``), ``search`` (fast / exact), and on top of it ``particles``, ``iterations``,
+``checkpoints/gendexgrasp_cpu.pt``), ``search`` (fast / exact), and on top of it ``particles``, ``iterations``,
 ``object_points``, ``penetration`` (points / sdf), ``contact_refresh``, ``batch`` (grasps per
 search, 10), ``clamp_joints`` (false), ``threads`` (1; the caller's setting is restored).
 """
@@ -53,7 +53,7 @@ from ggn_bench.api import (
 )
 
 GENERATOR_VERSION = "2"  # 2: the search options (search=fast by default), batched search
-SHIPPED = Path(__file__).parent / "weights" / "cvae.pt"
+SHIPPED = Path(__file__).parent / "checkpoints" / "gendexgrasp_cpu.pt"
 NO_CHECKPOINT = (
     "gendexgrasp: no CVAE checkpoint at {path}; train one with `ggn-bench train gendexgrasp --data DIR "
     "--out runs/gendexgrasp` and pass it with --opt checkpoint=runs/gendexgrasp/best.pt, or pass upstream's "
