@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# The baselines report of issue 36 (point 4), written to results/baselines-report/v3/:
+#   bench40.md  bench40 on the 3 base hands and the 7 finger-removal variants: `heuristic`,
+#               `gendexgrasp` (at $GENDEX_GRASPS grasps per pair: its search costs about 2 CPU s
+#               a grasp), `dro_grasp`, `tro_grasp` and `graspgraphnet` as shipped (at $GRASPS),
+#               with the paired differences (`ggn-bench report` pairs every two methods by
+#               object) and ms per grasp measured in the same runs;
+#   leap.md     LEAP, which none of them trained on (GraspGraphNet with allow_unseen_hands=true).
+#
+#   MINUTES=50 nice -n 8 scripts/baselines_report_v3.sh           # a stretch of at most 50 minutes
+#   METHODS="gendexgrasp" HANDS=barrett,allegro,shadow MINUTES=50 scripts/baselines_report_v3.sh
+#
+# The report takes several sessions (about 48k trials), so its runs are committed: each run is
+# packed (`ggn-bench pack`, about 0.3 KB a trial) into $ARCHIVES/{bench40,leap}/ after every
+# method and when the stretch ends, and unpacked into $RUNS at the start, where `ggn-bench run`
+# resumes it pair by pair. Commit $ARCHIVES after each stretch. When a method's checkpoint
+# changes (DRO-Grasp and TRO-Grasp retrained on v3), its run id changes: delete the old
+# archive in the same commit. bench40 needs the reference objects (GGN_GSO_DIR / GGN_CMAP_DIR,
+# or GGN_SHARED_DATA).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SHARED="${GGN_SHARED_DATA:-../shared/data}"
+export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+
+GRASPS="${GRASPS:-20}"
+GENDEX_GRASPS="${GENDEX_GRASPS:-10}"
+WORKERS="${WORKERS:-1}"
+OBJECTS="${OBJECTS:-bench40}"  # another set only to try the script (OBJECTS=proc40:1 GRASPS=1)
+MINUTES="${MINUTES:-0}"        # 0: no limit
+METHODS="${METHODS:-heuristic gendexgrasp dro_grasp tro_grasp graspgraphnet}"
+HANDS="${HANDS:-barrett,allegro,shadow,allegro_wo_f1,allegro_wo_f2,allegro_wo_f3,shadow_wo_f1,shadow_wo_f2,shadow_wo_f3,shadow_wo_f4}"
+RUNS="${RUNS:-runs/baselines-report-v3}"
+REPORT="${REPORT:-results/baselines-report/v3}"
+ARCHIVES="${ARCHIVES:-$REPORT/archives}"
+END=$(( $(date +%s) + MINUTES * 60 ))
+
+for part in bench40 leap; do
+  if compgen -G "$ARCHIVES/$part/*.run.parquet" > /dev/null; then
+    ggn-bench unpack "$ARCHIVES/$part" --to "$RUNS/$part"
+  fi
+done
+
+pack() {  # every run of a part, into its archives (refused, not overwritten, if one would lose pairs)
+  if [[ -d "$RUNS/$1" ]] && compgen -G "$RUNS/$1/*/meta.json" > /dev/null; then
+    ggn-bench pack "$RUNS/$1" --to "$ARCHIVES/$1"
+  fi
+}
+
+# run PART HANDS METHOD GRASPS [--opt ...]: until the stretch's end (then interrupted as by
+# Ctrl-C, which keeps every finished pair), then packed
+run() {
+  local part="$1" hands="$2" method="$3" grasps="$4" limit=()
+  shift 4
+  if (( MINUTES > 0 )); then
+    local left=$(( END - $(date +%s) ))
+    (( left > 30 )) || { TIME_OVER=1; return 1; }
+    limit=(timeout --signal=INT --kill-after=120 "$left")
+  fi
+  local rc=0
+  "${limit[@]}" ggn-bench run --workers "$WORKERS" --objects "$OBJECTS" --out "$RUNS/$part" --hand "$hands" \
+    --method "$method" --grasps "$grasps" "$@" || rc=$?
+  pack "$part"
+  (( rc == 124 )) && TIME_OVER=1  # timeout's status: interrupted at the stretch's end
+  return "$rc"
+}
+
+stretch() {
+  for method in $METHODS; do
+    local grasps="$GRASPS" leap_opts=()
+    [[ "$method" == gendexgrasp ]] && grasps="$GENDEX_GRASPS"
+    [[ "$method" == graspgraphnet ]] && leap_opts=(--opt allow_unseen_hands=true)
+    run bench40 "$HANDS" "$method" "$grasps" || return 1
+    run leap leap "$method" "$grasps" "${leap_opts[@]}" || return 1
+  done
+}
+
+status=0 TIME_OVER=0
+stretch || status=$?
+if (( TIME_OVER )); then
+  echo "baselines_report_v3.sh: the stretch's $MINUTES minutes are over; rerun to continue" >&2
+  status=0
+fi
+mkdir -p "$REPORT"
+for part in bench40 leap; do
+  if [[ -d "$RUNS/$part" ]]; then
+    ggn-bench report "$RUNS/$part" --out "$REPORT/$part.md" --plots "$REPORT/$part"
+  fi
+done
+echo "reports: $REPORT/{bench40,leap}.md; runs packed in $ARCHIVES (commit it)"
+exit "$status"
