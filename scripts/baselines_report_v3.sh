@@ -32,59 +32,25 @@ HANDS="${HANDS:-barrett,allegro,shadow,allegro_wo_f1,allegro_wo_f2,allegro_wo_f3
 RUNS="${RUNS:-runs/baselines-report-v3}"
 REPORT="${REPORT:-results/baselines-report/v3}"
 ARCHIVES="${ARCHIVES:-$REPORT/archives}"
-END=$(( $(date +%s) + MINUTES * 60 ))
-
-for part in bench40 leap; do
-  if compgen -G "$ARCHIVES/$part/*.run.parquet" > /dev/null; then
-    ggn-bench unpack "$ARCHIVES/$part" --to "$RUNS/$part"
-  fi
-done
-
-pack() {  # every run of a part, into its archives (refused, not overwritten, if one would lose pairs)
-  if [[ -d "$RUNS/$1" ]] && compgen -G "$RUNS/$1/*/meta.json" > /dev/null; then
-    ggn-bench pack "$RUNS/$1" --to "$ARCHIVES/$1"
-  fi
-}
-
-# run PART HANDS METHOD GRASPS [--opt ...]: until the stretch's end (then interrupted as by
-# Ctrl-C, which keeps every finished pair), then packed
-run() {
-  local part="$1" hands="$2" method="$3" grasps="$4" limit=()
-  shift 4
-  if (( MINUTES > 0 )); then
-    local left=$(( END - $(date +%s) ))
-    (( left > 30 )) || { TIME_OVER=1; return 1; }
-    limit=(timeout --signal=INT --kill-after=120 "$left")
-  fi
-  local rc=0
-  "${limit[@]}" ggn-bench run --workers "$WORKERS" --objects "$OBJECTS" --out "$RUNS/$part" --hand "$hands" \
-    --method "$method" --grasps "$grasps" "$@" || rc=$?
-  pack "$part"
-  (( rc == 124 )) && TIME_OVER=1  # timeout's status: interrupted at the stretch's end
-  return "$rc"
-}
+. scripts/lib/stretch.sh
+stretch_unpack bench40 leap
 
 stretch() {
   for method in $METHODS; do
     local grasps="$GRASPS" leap_opts=()
     [[ "$method" == gendexgrasp ]] && grasps="$GENDEX_GRASPS"
     [[ "$method" == graspgraphnet ]] && leap_opts=(--opt allow_unseen_hands=true)
-    run bench40 "$HANDS" "$method" "$grasps" || return 1
-    run leap leap "$method" "$grasps" "${leap_opts[@]}" || return 1
+    stretch_run bench40 "$HANDS" "$method" "$grasps" || return 1
+    stretch_run leap leap "$method" "$grasps" "${leap_opts[@]}" || return 1
   done
 }
 
-status=0 TIME_OVER=0
+status=0
 stretch || status=$?
 if (( TIME_OVER )); then
   echo "baselines_report_v3.sh: the stretch's $MINUTES minutes are over; rerun to continue" >&2
   status=0
 fi
-mkdir -p "$REPORT"
-for part in bench40 leap; do
-  if [[ -d "$RUNS/$part" ]]; then
-    ggn-bench report "$RUNS/$part" --out "$REPORT/$part.md" --plots "$REPORT/$part"
-  fi
-done
+stretch_report bench40 leap
 echo "reports: $REPORT/{bench40,leap}.md; runs packed in $ARCHIVES (commit it)"
 exit "$status"

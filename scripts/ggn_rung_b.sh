@@ -15,6 +15,13 @@
 # of them is committed. EVAL=1 then evaluates the latest model on the 10 objects, seed SEED, and
 # adds the point to the committed learning curve results/graspgraphnet-ladder/rung-b.csv (.png);
 # MINUTES=0 EVAL=1 evaluates runs/rung-b/model.pt without training.
+#
+# VARIANT=margin fine-tunes the finished 20,000-step model (lr 1e-4, fresh cosine schedule of
+# STEPS_MARGIN, default 2,000) on every Barrett and Allegro pair of the run and, for Shadow, only the
+# grasps that hold in all three draws of a 5 mm / 5 degree / 0.05 rad error (the committed table
+# results/precision-map/robust-rung-b-shadow; rung A's lever, docs/graspgraphnet.md). Its state is
+# training-state/graspgraphnet/rung-b-margin, its model runs/rung-b-margin/model.pt, its curve
+# results/graspgraphnet-ladder/rung-b-margin.csv; the same call continues it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -24,6 +31,8 @@ MINUTES="${MINUTES:-60}"
 THREADS="${THREADS:-1}"
 HANDS=barrett,allegro,shadow
 STATE=training-state/graspgraphnet/rung-b
+OUT=runs/rung-b
+VARIANT="${VARIANT:-}"
 # every 4th of the stage-1 objects that reached 100 grasps for all three hands (sorted as the set
 # lists them), fixed here so that every stretch is judged on the same pairs
 EVAL_OBJECTS=cmap/contactdb+cell_phone,cmap/contactdb+hammer,cmap/contactdb+pyramid_medium,cmap/contactdb+torus_medium,\
@@ -53,9 +62,29 @@ PY
   mv "$STATE/pairs.txt.tmp" "$STATE/pairs.txt"
 fi
 
+TRAIN=(--steps "$STEPS")
+if [[ "$VARIANT" == margin ]]; then
+  BASE_STATE="$STATE" BASE="$OUT"
+  STATE=training-state/graspgraphnet/rung-b-margin OUT=runs/rung-b-margin
+  STEPS="${STEPS_MARGIN:-2000}"
+  KEPT=runs/robust-rung-b-shadow
+  if [[ ! -f "$STATE/pairs.txt" ]]; then
+    if [[ ! -d "$KEPT/grasps/shadow" ]]; then  # the kept grasps, from the committed table (no replay)
+      python scripts/measurements/robust_subset.py --hand shadow --objects cmap-train,gso-train:54 \
+        --from-table results/precision-map/robust-rung-b-shadow --runs "$KEPT" > /dev/null
+    fi
+    mkdir -p "$STATE"
+    { grep -v '/grasps/shadow/' "$BASE_STATE/pairs.txt"; ls "$KEPT"/grasps/shadow/*.parquet; } > "$STATE/pairs.txt"
+  fi
+  if [[ ! -f "$STATE/last.pt" && ! -f "$BASE/model.pt" ]]; then
+    ggn-bench train finish "$BASE_STATE" --to "$BASE/model.pt" --keep
+  fi
+  TRAIN=(--steps "$STEPS" --lr 1e-4 --init-from "$BASE/model.pt")
+fi
+
 if [[ "$MINUTES" != 0 ]]; then  # MINUTES=0 EVAL=1: evaluate the latest stretch's model, train nothing
-  MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out runs/rung-b \
-    --steps "$STEPS" --val-objects 0 --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" \
+  MINUTES="$MINUTES" scripts/train_pinned.sh graspgraphnet "$STATE" "$HANDS" --out "$OUT" \
+    "${TRAIN[@]}" --val-objects 0 --objects-per-batch 8 --grasps-per-object 32 --log-every 50 --threads "$THREADS" \
     --start-joint-spread 0.3 --joint-cost 1.0 --rollout-fraction 0.5 --repair-at-endpoint --cone-deg 90
 fi
 
@@ -63,11 +92,11 @@ if [[ "${EVAL:-0}" == 1 ]]; then
   SEED="${SEED:-0}"
   RUNS=()
   for hand in ${HANDS//,/ }; do
-    rm -rf "runs/rung-b-eval-$hand-s$SEED"
-    ggn-bench run --method graspgraphnet --opt checkpoint=runs/rung-b/model.pt --hand "$hand" \
-      --objects "$EVAL_OBJECTS" --grasps 20 --seed "$SEED" --workers 2 --out "runs/rung-b-eval-$hand-s$SEED"
-    RUNS+=("runs/rung-b-eval-$hand-s$SEED")
+    rm -rf "$OUT-eval-$hand-s$SEED"
+    ggn-bench run --method graspgraphnet --opt checkpoint="$OUT/model.pt" --hand "$hand" \
+      --objects "$EVAL_OBJECTS" --grasps 20 --seed "$SEED" --workers "${WORKERS:-2}" --out "$OUT-eval-$hand-s$SEED"
+    RUNS+=("$OUT-eval-$hand-s$SEED")
   done
-  python scripts/measurements/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv \
-    --checkpoint runs/rung-b/model.pt --runs "$(IFS=,; echo "${RUNS[*]}")"
+  python scripts/measurements/ggn_rung_curve.py --csv "results/graspgraphnet-ladder/${OUT#runs/}.csv" \
+    --checkpoint "$OUT/model.pt" --runs "$(IFS=,; echo "${RUNS[*]}")"
 fi

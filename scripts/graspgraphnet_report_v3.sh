@@ -12,14 +12,20 @@
 #                 v3's data, ggn-bench train graspgraphnet --no-cross-attention / --no-world-edges /
 #                 --direct-regression).
 #
-#   V3=runs/rung-b/model.pt scripts/graspgraphnet_report_v3.sh
-#   V3=... V2=path/to/v2.pt GRASPS=20 WORKERS=2 RUNS=runs/report-v3 scripts/graspgraphnet_report_v3.sh
+#   V3=runs/rung-b/model.pt MINUTES=60 nice -n 8 scripts/graspgraphnet_report_v3.sh
+#   V3=... V2=path/to/v2.pt GRASPS=20 WORKERS=2 scripts/graspgraphnet_report_v3.sh
 #
-# Runs go to $RUNS/{bench40,leap,ablations}/ (not committed: about 10 MB a method). Every run
-# resumes chunk by chunk: rerun the script after an interruption and finished pairs are kept.
-# The rows come in the order the report needs them most, so a stretch that ends early leaves
-# the comparison with `heuristic` done first. bench40 needs the reference objects (GGN_GSO_DIR /
-# GGN_CMAP_DIR, or GGN_SHARED_DATA).
+# The report takes several sessions, so it is made in stretches of at most MINUTES (0: no limit)
+# whose runs are committed (scripts/lib/stretch.sh): each run is packed into $ARCHIVES/PART/ after
+# every row and when the stretch ends, and unpacked into $RUNS/PART/ at the start, where `ggn-bench
+# run` resumes it pair by pair; commit $ARCHIVES after each stretch. The rows it shares with the
+# baselines report (`heuristic`, `dro_grasp`, `tro_grasp`, and v2 while it is the shipped
+# checkpoint: the same objects, grasps and seed) live in that report's archives
+# (SHARED_ARCHIVES, default results/baselines-report/v3/archives) and are read from and packed
+# back there, never simulated twice. The rows come in the order the report needs them most, so a
+# stretch that ends early leaves the comparison with `heuristic` done first. When V3 changes,
+# its run ids change: delete its old archives. bench40 needs the reference objects
+# (GGN_GSO_DIR / GGN_CMAP_DIR, or GGN_SHARED_DATA).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -40,39 +46,45 @@ for f in "$V3" ${V2:+"$V2"} ${LEAP_CHECKPOINT:+"$LEAP_CHECKPOINT"} ${NO_XATTN_CH
   [[ -f "$f" ]] || { echo "graspgraphnet_report_v3.sh: $f: no such checkpoint" >&2; exit 2; }
 done
 
-run() { ggn-bench run --workers "$WORKERS" --objects "$OBJECTS" "$@"; }
+MINUTES="${MINUTES:-0}"
+ARCHIVES="${ARCHIVES:-$REPORT/archives}"
+SHARED_ARCHIVES="${SHARED_ARCHIVES-results/baselines-report/v3/archives}"
+. scripts/lib/stretch.sh
+stretch_unpack bench40 leap ablations
 v2_opts=(); [[ -n "$V2" ]] && v2_opts=(--opt checkpoint="$V2")
 
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method graspgraphnet --opt checkpoint="$V3"
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method heuristic
-run --out "$RUNS/leap" --grasps "$GRASPS" --hand leap --method graspgraphnet --opt checkpoint="$V3" \
-  --opt allow_unseen_hands=true
-run --out "$RUNS/leap" --grasps "$GRASPS" --hand leap --method heuristic
-if [[ -n "${LEAP_CHECKPOINT:-}" ]]; then
-  run --out "$RUNS/leap" --grasps "$GRASPS" --hand leap --method graspgraphnet --opt checkpoint="$LEAP_CHECKPOINT"
-fi
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method graspgraphnet "${v2_opts[@]}"
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method dro_grasp
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method tro_grasp
-run --out "$RUNS/bench40" --grasps "$GRASPS" --hand "$ALL" --method graspgraphnet --opt checkpoint="$V3" --opt refine=true
-
-for k in 3 1 10; do  # K = 3 again at the ablations' grasp count: every row there is paired with it
-  run --out "$RUNS/ablations" --grasps "$ABLATION_GRASPS" --hand "$BASE" --method graspgraphnet \
-    --opt checkpoint="$V3" --opt steps="$k"
-done
-run --out "$RUNS/ablations" --grasps "$ABLATION_GRASPS" --hand "$BASE" --method graspgraphnet \
-  --opt checkpoint="$V3" --opt static_world_edges=true
-for pair in "no_cross_attention:${NO_XATTN_CHECKPOINT:-}" "no_world_edges:${NO_WORLD_CHECKPOINT:-}" \
-            "direct_regression:${DIRECT_CHECKPOINT:-}"; do
-  flag="${pair%%:*}" ckpt="${pair#*:}"
-  if [[ -n "$ckpt" ]]; then
-    run --out "$RUNS/ablations" --grasps "$ABLATION_GRASPS" --hand "$BASE" --method graspgraphnet \
-      --opt checkpoint="$ckpt" --opt "$flag=true"
+stretch() {
+  local v3=(--opt checkpoint="$V3") k pair flag ckpt
+  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v3[@]}" || return 1
+  stretch_run bench40 "$ALL" heuristic "$GRASPS" || return 1
+  stretch_run leap leap graspgraphnet "$GRASPS" "${v3[@]}" --opt allow_unseen_hands=true || return 1
+  stretch_run leap leap heuristic "$GRASPS" || return 1
+  if [[ -n "${LEAP_CHECKPOINT:-}" ]]; then
+    stretch_run leap leap graspgraphnet "$GRASPS" --opt checkpoint="$LEAP_CHECKPOINT" || return 1
   fi
-done
+  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v2_opts[@]}" || return 1
+  stretch_run bench40 "$ALL" dro_grasp "$GRASPS" || return 1
+  stretch_run bench40 "$ALL" tro_grasp "$GRASPS" || return 1
+  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v3[@]}" --opt refine=true || return 1
+  for k in 3 1 10; do  # K = 3 again at the ablations' grasp count: every row there is paired with it
+    stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" "${v3[@]}" --opt steps="$k" || return 1
+  done
+  stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" "${v3[@]}" --opt static_world_edges=true || return 1
+  for pair in "no_cross_attention:${NO_XATTN_CHECKPOINT:-}" "no_world_edges:${NO_WORLD_CHECKPOINT:-}" \
+              "direct_regression:${DIRECT_CHECKPOINT:-}"; do
+    flag="${pair%%:*}" ckpt="${pair#*:}"
+    if [[ -n "$ckpt" ]]; then
+      stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" --opt checkpoint="$ckpt" --opt "$flag=true" || return 1
+    fi
+  done
+}
 
-mkdir -p "$REPORT"
-for part in bench40 leap ablations; do
-  ggn-bench report "$RUNS/$part" --out "$REPORT/$part.md" --plots "$REPORT/$part"
-done
-echo "reports: $REPORT/{bench40,leap,ablations}.md"
+status=0
+stretch || status=$?
+if (( TIME_OVER )); then
+  echo "graspgraphnet_report_v3.sh: the stretch's $MINUTES minutes are over; rerun to continue" >&2
+  status=0
+fi
+stretch_report bench40 leap ablations
+echo "reports: $REPORT/{bench40,leap,ablations}.md; runs packed in $ARCHIVES (commit it)"
+exit "$status"
