@@ -102,7 +102,8 @@ def plot_per_object(df: pd.DataFrame, metas: Mapping[str, RunMeta], out_png: Pat
     objects = sorted(tr["object"].unique())
     labels, left_out = _shown_labels(tr)
     rates = tr[tr["label"].isin(labels)].groupby(["label", "object", "hand"])["ok"].mean() * 100.0
-    fig = Figure(figsize=(2.5 + (0.5 * len(hands) + 0.5) * len(labels), 2.0 + 0.25 * len(objects)),
+    longest = max(len(o) for o in objects)  # the row labels take their width out of the figure's
+    fig = Figure(figsize=(2.5 + 0.07 * longest + (0.5 * len(hands) + 0.5) * len(labels), 2.0 + 0.25 * len(objects)),
                  layout="constrained")
     axes = fig.subplots(1, len(labels), squeeze=False)[0]
     image = None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import warnings
 import zlib
 from pathlib import Path
 
@@ -541,6 +542,20 @@ def test_plots_write_deterministic_pngs(tmp_path: Path) -> None:
         assert data.startswith(b"\x89PNG") and len(data) > 2000
     again = plot_success(df, metas, tmp_path / "b.png")
     assert again.read_bytes() == paths[0].read_bytes()
+
+
+def test_the_per_object_map_makes_room_for_long_object_names(tmp_path: Path) -> None:
+    """40 Google Scanned Objects names beside three hands once collapsed the axes to nothing
+    (matplotlib's constrained layout gave up with a warning and drew the map unlaid)."""
+    names = [f"gso/Marc_Anthony_True_Professional_Strictly_Curls_Lotion_{i:02d}" for i in range(40)]
+    counts = {pair: kn for h in ("barrett", "allegro", "shadow")
+              for pair, kn in per_object(h, [i % 10 for i in range(40)], objects=names).items()}
+    make_run(tmp_path / "r", counts)
+    df, metas = load_results([tmp_path / "r"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        png = plot_per_object(df, metas, tmp_path / "o.png")
+    assert png.read_bytes().startswith(b"\x89PNG")
 
 
 def test_write_plots_adds_the_ablation_plot_when_a_method_has_variants(tmp_path: Path) -> None:
