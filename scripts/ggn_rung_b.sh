@@ -16,12 +16,12 @@
 # adds the point to the committed learning curve results/graspgraphnet-ladder/rung-b.csv (.png);
 # MINUTES=0 EVAL=1 evaluates runs/rung-b/model.pt without training.
 #
-# VARIANT=margin fine-tunes the finished 20,000-step model (lr 1e-4, fresh cosine schedule of
-# STEPS_MARGIN, default 2,000) on every Barrett and Allegro pair of the run and, for Shadow, only the
+# VARIANT=margin fine-tunes the finished 20,000-step model (peak lr LR_MARGIN, default 1e-4, a
+# fresh cosine schedule of STEPS_MARGIN, default 2,000) on every Barrett and Allegro pair of the run and, for Shadow, only the
 # grasps that hold in all three draws of a 5 mm / 5 degree / 0.05 rad error (the committed table
 # results/precision-map/robust-rung-b-shadow; rung A's lever, docs/graspgraphnet.md). Its state is
-# training-state/graspgraphnet/rung-b-margin, its model runs/rung-b-margin/model.pt, its curve
-# results/graspgraphnet-ladder/rung-b-margin.csv; the same call continues it.
+# training-state/graspgraphnet/$NAME, its model runs/$NAME/model.pt, its curve
+# results/graspgraphnet-ladder/$NAME.csv (NAME default rung-b-margin); the same call continues it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -65,7 +65,8 @@ fi
 TRAIN=(--steps "$STEPS")
 if [[ "$VARIANT" == margin ]]; then
   BASE_STATE="$STATE" BASE="$OUT"
-  STATE=training-state/graspgraphnet/rung-b-margin OUT=runs/rung-b-margin
+  NAME="${NAME:-rung-b-margin}"  # another name for another LR_MARGIN or STEPS_MARGIN (a resume refuses them)
+  STATE="training-state/graspgraphnet/$NAME" OUT="runs/$NAME"
   STEPS="${STEPS_MARGIN:-2000}"
   KEPT=runs/robust-rung-b-shadow
   if [[ ! -f "$STATE/pairs.txt" ]]; then
@@ -79,7 +80,7 @@ if [[ "$VARIANT" == margin ]]; then
   if [[ ! -f "$STATE/last.pt" && ! -f "$BASE/model.pt" ]]; then
     ggn-bench train finish "$BASE_STATE" --to "$BASE/model.pt" --keep
   fi
-  TRAIN=(--steps "$STEPS" --lr 1e-4 --init-from "$BASE/model.pt")
+  TRAIN=(--steps "$STEPS" --lr "${LR_MARGIN:-1e-4}" --init-from "$BASE/model.pt")
 fi
 
 if [[ "$MINUTES" != 0 ]]; then  # MINUTES=0 EVAL=1: evaluate the latest stretch's model, train nothing
