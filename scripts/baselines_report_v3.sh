@@ -45,12 +45,4 @@ stretch() {
   done
 }
 
-status=0
-stretch || status=$?
-if (( TIME_OVER )); then
-  echo "baselines_report_v3.sh: the stretch's $MINUTES minutes are over; rerun to continue" >&2
-  status=0
-fi
-stretch_report bench40 leap
-echo "reports: $REPORT/{bench40,leap}.md; runs packed in $ARCHIVES (commit it)"
-exit "$status"
+stretch_main bench40 leap

@@ -13,6 +13,8 @@
 #                                   and sets TIME_OVER=1 once the time is over
 #   stretch_pack PART               pack every run of $RUNS/PART into its archive folder
 #   stretch_report PART...          ggn-bench report of each part into $REPORT/PART.md (.png)
+#   stretch_main PART...            run the caller's `stretch` function, then report PARTs and
+#                                   exit: 0 when the time ran out (rerun to continue), else its status
 
 STRETCH_END=$(( $(date +%s) + ${MINUTES:-0} * 60 ))
 TIME_OVER=0
@@ -63,4 +65,17 @@ stretch_report() {
       ggn-bench report "$RUNS/$part" --out "$REPORT/$part.md" --plots "$REPORT/$part"
     fi
   done
+}
+
+stretch_main() {
+  local status=0 name
+  name="$(basename "$0")"
+  stretch || status=$?
+  if (( TIME_OVER )); then
+    echo "$name: the stretch's $MINUTES minutes are over; rerun to continue" >&2
+    status=0
+  fi
+  stretch_report "$@"
+  echo "reports: $REPORT/{$(IFS=,; echo "$*")}.md; runs packed in $ARCHIVES (commit it)"
+  exit "$status"
 }
