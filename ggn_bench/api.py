@@ -42,6 +42,7 @@ _WHERE: dict[str, str] = {
     "split_objects": "ggn_bench.data.training_set",
     # the training kit (docs/training.md)
     "RunConfig": "ggn_bench.training.config", "RESUME_FREE": "ggn_bench.training.config",
+    "comma_list": "ggn_bench.training.config",
     "TrainingLoop": "ggn_bench.training.loop:Trainer", "TrainResult": "ggn_bench.training.loop",
     "TrainOptions": "ggn_bench.training.options", "train_options": "ggn_bench.training.options",
     "progress_lines": "ggn_bench.training.console", "run_and_report": "ggn_bench.training.console",

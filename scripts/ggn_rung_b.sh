@@ -22,6 +22,12 @@
 # results/precision-map/robust-rung-b-shadow; rung A's lever, docs/graspgraphnet.md). Its state is
 # training-state/graspgraphnet/$NAME, its model runs/$NAME/model.pt, its curve
 # results/graspgraphnet-ladder/$NAME.csv (NAME default rung-b-margin); the same call continues it.
+#
+# VARIANT=cycle fine-tunes the same model on the run's own pairs with more of the steps for one
+# hand: HAND_CYCLE (default barrett,allegro,shadow,shadow: half the steps Shadow's, which has 22
+# joints against 16 and 4 and is furthest from the target), peak lr LR_FT (default 2e-5, the rate
+# at which the margin fine-tune did not cost Allegro), STEPS_FT (default 3,000). NAME default
+# rung-b-cycle; state, model and curve as for margin.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED="${GGN_SHARED_DATA:-../shared/data}"
@@ -63,24 +69,34 @@ PY
 fi
 
 TRAIN=(--steps "$STEPS")
+case "$VARIANT" in
+  "") ;;
+  margin|cycle)  # fine-tunes of the finished 20,000-step model, each in its own state
+    BASE_STATE="$STATE" BASE="$OUT"
+    NAME="${NAME:-rung-b-$VARIANT}"  # another name for other settings (a resume refuses them)
+    STATE="training-state/graspgraphnet/$NAME" OUT="runs/$NAME"
+    if [[ ! -f "$STATE/last.pt" && ! -f "$BASE/model.pt" ]]; then
+      ggn-bench train finish "$BASE_STATE" --to "$BASE/model.pt" --keep
+    fi ;;
+  *) echo "ggn_rung_b.sh: VARIANT=$VARIANT: choose margin or cycle (or leave it unset)" >&2; exit 2 ;;
+esac
 if [[ "$VARIANT" == margin ]]; then
-  BASE_STATE="$STATE" BASE="$OUT"
-  NAME="${NAME:-rung-b-margin}"  # another name for another LR_MARGIN or STEPS_MARGIN (a resume refuses them)
-  STATE="training-state/graspgraphnet/$NAME" OUT="runs/$NAME"
   STEPS="${STEPS_MARGIN:-2000}"
   KEPT=runs/robust-rung-b-shadow
   if [[ ! -f "$STATE/pairs.txt" ]]; then
     if [[ ! -d "$KEPT/grasps/shadow" ]]; then  # the kept grasps, from the committed table (no replay)
-      python scripts/measurements/robust_subset.py --hand shadow --objects cmap-train,gso-train:54 \
+      python scripts/robust_subset.py --hand shadow --objects cmap-train,gso-train:54 \
         --from-table results/precision-map/robust-rung-b-shadow --runs "$KEPT" > /dev/null
     fi
     mkdir -p "$STATE"
     { grep -v '/grasps/shadow/' "$BASE_STATE/pairs.txt"; ls "$KEPT"/grasps/shadow/*.parquet; } > "$STATE/pairs.txt"
   fi
-  if [[ ! -f "$STATE/last.pt" && ! -f "$BASE/model.pt" ]]; then
-    ggn-bench train finish "$BASE_STATE" --to "$BASE/model.pt" --keep
-  fi
   TRAIN=(--steps "$STEPS" --lr "${LR_MARGIN:-1e-4}" --init-from "$BASE/model.pt")
+elif [[ "$VARIANT" == cycle ]]; then
+  STEPS="${STEPS_FT:-3000}"
+  [[ -f "$STATE/pairs.txt" ]] || { mkdir -p "$STATE"; cp "$BASE_STATE/pairs.txt" "$STATE/pairs.txt"; }
+  TRAIN=(--steps "$STEPS" --lr "${LR_FT:-2e-5}" --init-from "$BASE/model.pt"
+         --hand-cycle "${HAND_CYCLE:-barrett,allegro,shadow,shadow}")
 fi
 
 if [[ "$MINUTES" != 0 ]]; then  # MINUTES=0 EVAL=1: evaluate the latest stretch's model, train nothing
@@ -98,6 +114,6 @@ if [[ "${EVAL:-0}" == 1 ]]; then
       --objects "$EVAL_OBJECTS" --grasps 20 --seed "$SEED" --workers "${WORKERS:-2}" --out "$OUT-eval-$hand-s$SEED"
     RUNS+=("$OUT-eval-$hand-s$SEED")
   done
-  python scripts/measurements/ggn_rung_curve.py --csv "results/graspgraphnet-ladder/${OUT#runs/}.csv" \
+  python scripts/ggn_rung_curve.py --csv "results/graspgraphnet-ladder/${OUT#runs/}.csv" \
     --checkpoint "$OUT/model.pt" --runs "$(IFS=,; echo "${RUNS[*]}")"
 fi

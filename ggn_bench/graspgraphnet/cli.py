@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from ggn_bench.api import COUNT, FRACTION, POSITIVE, Range, TrainOptions, number_option, train_options
+from ggn_bench.api import COUNT, FRACTION, POSITIVE, Range, TrainOptions, comma_list, number_option, train_options
 from ggn_bench.graspgraphnet.config import TrainConfig
 
 # the option defaults below are read from here, so the CLI and the dataclass cannot disagree
@@ -75,6 +75,9 @@ def train_command(
         "Not in the paper: pair each rollout state (--rollout-fraction) with the grasp nearest to the end "
         "point the model's own velocity predicts from it (a form of --rollout-repair)."
     ))] = DEFAULTS.repair_at_endpoint,
+    hand_cycle: Annotated[str | None, typer.Option("--hand-cycle", help=(
+        "Not in the paper: the hands of successive steps as a comma list, repeated (a hand named twice "
+        "trains twice as often); default each hand in turn."))] = None,
     ship: Annotated[Path | None, typer.Option("--ship", help="Copy the result into this checkpoint folder.")] = None,
 ) -> None:
     """Train GraspGraphNet by conditional flow matching on annotated grasps."""
@@ -84,7 +87,8 @@ def train_command(
         grasps_per_object=grasps_per_object, lr=lr, lambda_q=lambda_q, bf16=bf16, device=device, cone_deg=cone_deg,
         rollout_fraction=rollout_fraction, rollout_steps=rollout_steps, start_joint_spread=start_joint_spread,
         joint_cost=joint_cost, t0_fraction=t0_fraction, rollout_repair=rollout_repair,
-        repair_at_endpoint=repair_at_endpoint)
+        repair_at_endpoint=repair_at_endpoint,
+        hand_cycle=None if hand_cycle is None else comma_list(hand_cycle))
     train(cfg, opts.resume, ship)
 
 

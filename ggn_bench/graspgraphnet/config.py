@@ -95,6 +95,9 @@ class TrainConfig(RunConfig):
     # Not in the paper: pair a rollout state with the grasp nearest to the end point the model's
     # own velocity predicts from it, rather than nearest to the state (a form of rollout_repair)
     repair_at_endpoint: bool = False
+    # Not in the paper (empty = each hand in turn): the hands of successive steps, repeated; a
+    # hand named twice gets twice the steps (the batches of one step are all one hand's)
+    hand_cycle: tuple[str, ...] = ()
     model: ModelConfig = field(default_factory=ModelConfig)
 
     # the model is compared on its own; bf16 is, like the device, a choice of what the hardware

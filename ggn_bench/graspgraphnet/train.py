@@ -64,6 +64,7 @@ class Trainer(TrainingLoop):
         super().__init__(cfg)
         self.device = pick_device(cfg.device)
         self.train_pairs, self.val_pairs = self.take_data(data, hands)
+        self.hand_cycle = self.check_hand_cycle(cfg.hand_cycle)
         mc = cfg.model
         self.graphs = {h: HandGraph.from_hand(self.hands[h], mc.translation_scale, self.device)
                        for h in self.train_hands}
@@ -119,8 +120,23 @@ class Trainer(TrainingLoop):
         cfg = self.cfg
         rng = np.random.default_rng(step_seed(cfg.seed, step))
         gen = torch.Generator().manual_seed(step_seed(cfg.seed + 1, step))
-        hand = self.train_hands[step % len(self.train_hands)]
+        hand = self.hand_cycle[step % len(self.hand_cycle)]
         return self._loss(hand, self.train_pairs[hand], rng, gen, fixed_t)
+
+    def check_hand_cycle(self, cycle: tuple[str, ...]) -> tuple[str, ...]:
+        """The hands of successive steps: ``cycle`` (every training hand in it, no other), or each
+        training hand once."""
+        if not cycle:
+            return tuple(self.train_hands)
+        problems = []
+        if unknown := sorted(set(cycle) - set(self.train_hands)):
+            problems.append(f"{', '.join(unknown)} not among the hands with training grasps "
+                            f"({', '.join(self.train_hands)})")
+        if left_out := [h for h in self.train_hands if h not in cycle]:
+            problems.append(f"{', '.join(left_out)} would never train")
+        if problems:
+            raise GGNError(f"--hand-cycle {','.join(cycle)}: " + "; ".join(problems))
+        return tuple(cycle)
 
     @torch.no_grad()
     def validation_loss(self, fixed_t: float | None = None) -> dict[str, float]:

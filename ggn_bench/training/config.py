@@ -26,6 +26,11 @@ RESUME_FREE = frozenset({"data", "out", "state_dir", "max_minutes", "device", "t
                          "log_every", "init_from"})
 
 
+def comma_list(text: str) -> tuple[str, ...]:
+    """A command line's comma list (``"allegro, shadow,"``) as its non-empty, stripped items."""
+    return tuple(item.strip() for item in text.split(",") if item.strip())
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """One training run's shared settings (a method's subclass adds the rest)."""
@@ -65,7 +70,7 @@ class RunConfig:
         paths = {k: os.fspath(v) for k, v in settings.items() if k in ("out", "state_dir", "init_from", "cache_dir")
                  and v is not None}
         return cls(data=tuple(data) if data else d.data,
-                   hands=d.hands if hands is None else tuple(h.strip() for h in hands.split(",") if h.strip()),
+                   hands=d.hands if hands is None else comma_list(hands),
                    **{k: v for k, v in settings.items() if v is not None} | paths)
 
     def to_dict(self) -> dict[str, Any]:
@@ -73,5 +78,6 @@ class RunConfig:
 
     def changed_settings(self, theirs: dict[str, Any]) -> list[str]:
         """The settings that differ from ``theirs`` (a checkpoint's) and may not for a resume."""
-        ours = self.to_dict()
-        return sorted(k for k in ours if k not in self.resume_free and theirs.get(k) != ours[k])
+        ours, default = self.to_dict(), type(self)().to_dict()
+        # a setting added after ``theirs`` was written ran as its default (the old behaviour)
+        return sorted(k for k in ours if k not in self.resume_free and theirs.get(k, default[k]) != ours[k])

@@ -28,11 +28,15 @@ from ggn_bench.stats import bootstrap_difference_interval, wilson_interval  # no
 from ggn_bench.store import find_run, read_chunks  # noqa: E402
 
 
-def trials(runs: str) -> pd.DataFrame:
-    """Every trial of the comma-separated runs (a failure counts as one), one row each."""
+def trials(runs: str, grasps: int | None = None) -> pd.DataFrame:
+    """Every trial of the comma-separated runs (a failure counts as one), one row each;
+    ``grasps``: only the first that many of each pair (a run of 10 grasps a pair against one of 3:
+    a method draws grasp i of a pair the same way whatever the count)."""
     frames = [read_chunks(find_run(Path(p)))[["hand", "object", "grasp_index", "success", "failure"]]
               .assign(seed=i) for i, p in enumerate(runs.split(","))]
     df = pd.concat(frames, ignore_index=True)
+    if grasps is not None:
+        df = df[df["grasp_index"] < grasps]
     df["ok"] = df["success"].fillna(False).astype(bool) & df["failure"].isna()
     return df
 
@@ -81,9 +85,10 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--a", required=True, help="the reference's runs, comma-separated")
     ap.add_argument("--b", required=True, help="the variant's runs, comma-separated")
+    ap.add_argument("--grasps", type=int, help="only the first GRASPS grasps of each pair, on both sides")
     ap.add_argument("--boot", type=int, default=4000)
     args = ap.parse_args(argv)
-    table = compare(trials(args.a), trials(args.b), args.boot)
+    table = compare(trials(args.a, args.grasps), trials(args.b, args.grasps), args.boot)
     print("| hand | A | B | B - A (paired, 95 %) |\n|---|---|---|---|")
     for r in table.itertuples():
         a = f"{r.a:.1f} %" + ("" if r.hand == "mean" else f" {r.a_ci}")

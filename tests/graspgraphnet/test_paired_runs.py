@@ -36,3 +36,12 @@ def test_two_runs_with_nothing_in_common_are_refused(paired, tmp_path: Path) -> 
     b = make_run(tmp_path / "b", {("barrett", "cmap/x"): (2, 10)})
     with pytest.raises(SystemExit, match="share no"):
         paired.compare(paired.trials(str(a)), paired.trials(str(b)))
+
+
+def test_grasps_pairs_the_first_grasps_of_a_longer_run(paired, tmp_path: Path) -> None:
+    a = make_run(tmp_path / "a", {("allegro", "cmap/x"): (3, 10)})  # grasps 0-2 hold
+    b = make_run(tmp_path / "b", {("allegro", "cmap/x"): (1, 4)})
+    table = paired.compare(paired.trials(str(a), grasps=4), paired.trials(str(b), grasps=4), n_boot=200)
+    row = table.set_index("hand").loc["allegro"]
+    assert (row["a_trials"], row["b_trials"]) == (4, 4)
+    assert row["a"] == pytest.approx(75.0) and row["difference"] == pytest.approx(-50.0)

@@ -76,6 +76,27 @@ def test_training_is_deterministic_and_resumes_exactly(tmp_path, tiny_set, hands
     assert Trainer(dataclasses.replace(tiny_config(tmp_path / "c", steps=4), bf16=True), tiny_set, hands).resume()
 
 
+def test_hand_cycle_sets_the_hand_of_each_step(tmp_path, tiny_set, hands, monkeypatch):
+    tr = Trainer(dataclasses.replace(tiny_config(tmp_path), hand_cycle=("allegro", "barrett", "barrett")),
+                 tiny_set, hands)
+    seen = []
+    monkeypatch.setattr(tr, "_loss", lambda hand, *a: seen.append(hand))
+    for step in range(6):
+        tr.batch_loss(step)
+    assert seen == ["allegro", "barrett", "barrett"] * 2
+    plain = Trainer(tiny_config(tmp_path / "plain"), tiny_set, hands)
+    assert plain.hand_cycle == ("barrett", "allegro")  # the default: each hand in turn
+    with pytest.raises(GGNError, match=r"--hand-cycle barrett,shadow: shadow not among .*; allegro would never"):
+        Trainer(dataclasses.replace(tiny_config(tmp_path / "bad"), hand_cycle=("barrett", "shadow")), tiny_set, hands)
+
+
+def test_a_setting_added_later_resumes_at_its_default(tmp_path):
+    cfg = tiny_config(tmp_path, steps=4)
+    older = {k: v for k, v in cfg.to_dict().items() if k != "hand_cycle"}  # a state written before the field
+    assert cfg.changed_settings(older) == []
+    assert dataclasses.replace(cfg, hand_cycle=("allegro", "barrett")).changed_settings(older) == ["hand_cycle"]
+
+
 def test_resume_refuses_other_data(tmp_path, tiny_set, hands):
     Trainer(tiny_config(tmp_path, steps=1), tiny_set, hands).run()
     tr = Trainer(tiny_config(tmp_path, steps=2), tiny_set, hands)
@@ -376,14 +397,14 @@ def test_cli_builds_the_config_of_its_options(monkeypatch, tmp_path):
                       "--init-from", str(tmp_path / "m.pt"), "--rollout-fraction", "0.5", "--rollout-steps", "4",
                       "--state-dir", str(tmp_path / "state"), "--start-joint-spread", "0.3", "--joint-cost", "2",
                       "--t0-fraction", "0.25", "--rollout-repair", "--lambda-q", "0.3",
-                      "--repair-at-endpoint")
+                      "--repair-at-endpoint", "--hand-cycle", "allegro, shadow,shadow")
     assert cfg == TrainConfig(data=("a", "b"), hands=("allegro", "shadow"), out=str(tmp_path), steps=10,
                               objects_per_batch=2, grasps_per_object=4, lr=1e-3, seed=3, bf16=True, max_minutes=1.5,
                               device="cpu", threads=2, checkpoint_every=5, log_every=2, cone_deg=180.0,
                               val_objects=1, init_from=str(tmp_path / "m.pt"), rollout_fraction=0.5,
                               rollout_steps=4, state_dir=str(tmp_path / "state"), start_joint_spread=0.3,
                               joint_cost=2.0, t0_fraction=0.25, rollout_repair=True, lambda_q=0.3,
-                              repair_at_endpoint=True,
+                              repair_at_endpoint=True, hand_cycle=("allegro", "shadow", "shadow"),
                               model=ModelConfig(cross_attention=False, world_edges=False, direct_regression=True))
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # as a checkpoint records it
     defaults, fields = TrainConfig(), {f.name for f in dataclasses.fields(TrainConfig)}
