@@ -240,11 +240,11 @@ def exact_search() -> SearchConfig:
 
 def fast_search() -> SearchConfig:
     """The CPU search (``gendexgrasp``'s default): upstream's 32 particles and 100 iterations, the
-    contact energy on 512 of the map's 2048 points with the aligned argmin searched every 8th
+    contact energy on 512 of the map's 2048 points with the aligned argmin searched every 16th
     iteration, the SDF penetration energy.  About 2 CPU s per grasp on allegro_wo_f2 against 40 s;
     docs/baselines.md ("Search on a CPU") has the measured cost, energy and success of each change
     against :func:`exact_search` (fewer iterations or particles cost the most success: not used)."""
-    return SearchConfig(name="fast", penetration="sdf", object_points=512, contact_refresh=8)
+    return SearchConfig(name="fast", penetration="sdf", object_points=512, contact_refresh=16)
 
 
 SEARCHES: dict[str, Callable[[], SearchConfig]] = {"fast": fast_search, "exact": exact_search}

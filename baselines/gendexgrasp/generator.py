@@ -18,7 +18,7 @@ itself is not, unless ``clamp_joints=true``, a flagged option).
 
 The search is ``search=fast`` by default (:func:`~.config.fast_search`: upstream's 32 particles
 and 100 iterations, the contact energy on 512 of the 2048 map points with its aligned argmin
-searched every 8th iteration, the SDF penetration energy; docs/baselines.md, "Search on a CPU",
+searched every 16th iteration, the SDF penetration energy; docs/baselines.md, "Search on a CPU",
 has the measured cost and success of each) or ``search=exact`` (upstream's).  Every field away
 from upstream is listed in the batch's ``info["deviations"]``.
 
@@ -52,7 +52,8 @@ from ggn_bench.api import (
     matrix_to_pose,
 )
 
-GENERATOR_VERSION = "2"  # 2: the search options (search=fast by default), batched search
+GENERATOR_VERSION = "3"  # 2: the search options (search=fast by default), batched search; 3: fast refreshes
+# the argmin every 16th iteration (was 8th), so a run of version 2 is not resumed with it
 SHIPPED = Path(__file__).parent / "checkpoints" / "gendexgrasp_cpu.pt"
 NO_CHECKPOINT = (
     "gendexgrasp: no CVAE checkpoint at {path}; train one with `ggn-bench train gendexgrasp --data DIR "

@@ -61,7 +61,7 @@ GOAL_HAND_SEED = 0  # the training maps' hand points (baselines/gendexgrasp/data
 # searched for 100 iterations, the curve and the particle counts come from its snapshots
 CONFIGS: dict[str, SearchConfig] = {"exact": SearchConfig()}
 CONFIGS["n512"] = SearchConfig(name="n512", object_points=512)
-for n, r in ((512, 1), (512, 2), (512, 4), (512, 8), (256, 1), (256, 2), (256, 4), (128, 2)):
+for n, r in ((512, 1), (512, 2), (512, 4), (512, 8), (512, 16), (512, 32), (256, 1), (256, 2), (256, 4), (128, 2)):
     CONFIGS[f"n{n}_sdf" + (f"_r{r}" if r > 1 else "")] = SearchConfig(
         name=f"n{n}_sdf" + (f"_r{r}" if r > 1 else ""), object_points=n, penetration="sdf", contact_refresh=r)
 CONFIGS["n512_sdf_r4_h64"] = SearchConfig(name="n512_sdf_r4_h64", object_points=512, penetration="sdf",

@@ -1,6 +1,6 @@
 """Benchmark: GenDexGrasp generation (s per grasp at batch 1 and 10) on allegro_wo_f2 with the
 default search (``search=fast``: 100 Adam iterations of 32 particles per grasp, the contact energy
-on 512 of the map's 2048 points with its aligned argmin searched every 8th iteration, the SDF
+on 512 of the map's 2048 points with its aligned argmin searched every 16th iteration, the SDF
 penetration energy; docs/baselines.md, GenDexGrasp, "Search on a CPU"), the CVAE map included.
 
 Run: ``pytest tests/benchmarks/test_bench_gendex.py --benchmark-enable`` (one torch thread).
