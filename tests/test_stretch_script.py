@@ -71,3 +71,10 @@ def test_a_stretch_whose_time_is_over_runs_nothing(tmp_path: Path) -> None:
                    'stretch_run bench40 barrett heuristic 1 || rc=$?; echo "rc=$rc over=$TIME_OVER"', MINUTES="5")
     assert done.stdout.strip() == "rc=1 over=1", done.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_part_without_runs_is_not_reported(tmp_path: Path, runs: tuple[Path, Path]) -> None:
+    (tmp_path / "runs" / "leap").mkdir(parents=True)  # made, nothing run in it yet
+    done = stretch(tmp_path, "stretch_report bench40 leap")
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "report" / "bench40.md").is_file() and not (tmp_path / "report" / "leap.md").exists()

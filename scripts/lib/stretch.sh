@@ -60,8 +60,8 @@ stretch_run() {
 stretch_report() {
   local part
   mkdir -p "$REPORT"
-  for part in "$@"; do
-    if [[ -d "$RUNS/$part" ]]; then
+  for part in "$@"; do  # a part none of whose runs has begun has nothing to report yet
+    if compgen -G "$RUNS/$part/*/meta.json" > /dev/null; then
       ggn-bench report "$RUNS/$part" --out "$REPORT/$part.md" --plots "$REPORT/$part"
     fi
   done
