@@ -1,4 +1,4 @@
-"""scripts/measurements/robust_subset.py at the size of a whole training set: pairs of different
+"""scripts/robust_subset.py at the size of a whole training set: pairs of different
 grasp counts, a table written after every batch that a later call resumes from, one margin per
 table, and the kept grasps rebuilt from the committed table alone. The replay itself is an
 ordinary ``ggn-bench run`` (tested with the replay method); here each draw's outcome is a fixed
@@ -16,7 +16,7 @@ import pytest
 from ggn_bench.data.format import GRASP_SCHEMA, GraspDataset
 from tests.scripts import load_script
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "measurements" / "robust_subset.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "robust_subset.py"
 COUNTS = {"proc40/cube_small": 4, "proc40/cube_medium": 6, "proc40/cube_large": 4, "proc40/cylinder_small": 0}
 
 

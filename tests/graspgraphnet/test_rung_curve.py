@@ -1,4 +1,4 @@
-"""scripts/measurements/ggn_rung_curve.py: a rung's learning curve, built a point at a time."""
+"""scripts/ggn_rung_curve.py: a rung's learning curve, built a point at a time."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import torch
 from ggn_bench.store import TRIAL_SCHEMA, RunMeta, open_run
 from tests.scripts import load_script
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "measurements" / "ggn_rung_curve.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "ggn_rung_curve.py"
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ written again after every --batch pairs: a later call (a fresh clone, the next s
 pairs the committed table already has, so a set too large for one sitting is measured in
 stretches (one table holds one margin; another margin needs another --out).
 
-    python scripts/measurements/robust_subset.py --hand allegro --objects cmap/contactdb+flashlight,... \\
+    python scripts/robust_subset.py --hand allegro --objects cmap/contactdb+flashlight,... \\
         --translate-mm 3 --rotate-deg 3 --joint-rad 0.03 --draws 3 \\
         --runs runs/robust-rung-a --out results/precision-map/robust-rung-a
 
@@ -23,7 +23,7 @@ With ``--from-table DIR`` (a committed --out) no replay runs: the kept grasps ar
 under --runs/grasps from that table and the committed set, so a fine-tune on them can be
 repeated on any machine (PhysX outcomes differ between machines; the table is what was measured).
 
-    python scripts/measurements/robust_subset.py --hand allegro --objects ... \\
+    python scripts/robust_subset.py --hand allegro --objects ... \\
         --from-table results/precision-map/robust-rung-a-10mm --runs runs/robust-10mm
 """
 
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ggn_bench.data.format import GraspDataset  # noqa: E402
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, help="robust.json and robust.parquet (required unless --from-table)")
     ap.add_argument("--from-table", type=Path, help="a committed --out: write its kept grasps, replay nothing")
     args = ap.parse_args(argv)
-    command = "python scripts/measurements/robust_subset.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = "python scripts/robust_subset.py " + " ".join(sys.argv[1:] if argv is None else argv)
     if (args.out is None) == (args.from_table is None):
         ap.error("give exactly one of --out and --from-table")
     ds = GraspDataset(args.set)

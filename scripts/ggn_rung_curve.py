@@ -6,10 +6,10 @@ A rung's run is longer than a session, so its curve is built a point at a time: 
 the benchmark runs of one evaluated model (the step is read from the checkpoint), keeps one row
 per (step, hand, seed) in a committed CSV and redraws the plot next to it.
 
-    python scripts/measurements/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv \\
+    python scripts/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv \\
         --checkpoint runs/rung-b/model.pt \\
         --runs runs/rung-b-eval-barrett-s0,runs/rung-b-eval-allegro-s0,runs/rung-b-eval-shadow-s0
-    python scripts/measurements/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv  # redraw only
+    python scripts/ggn_rung_curve.py --csv results/graspgraphnet-ladder/rung-b.csv  # redraw only
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ggn_bench.errors import GGNError  # noqa: E402
