@@ -21,7 +21,7 @@ DEFAULTS = DROTrainConfig()
 
 
 # one progress line per log record: held-out, stage 1 or stage 2
-PROGRESS = {"val_total": "step {step:6d}  held-out loss {val_total:.4f}  D {val_d:.4f}",
+PROGRESS = {"val_total": "step {step:6d}  held-out loss {val_total:.4f}  D {val_d:.4f} (prior z: {val_d_prior:.4f})",
             "pretrain_loss": "step {step:6d}  pretrain InfoNCE {pretrain_loss:.4f}  order {pretrain_order:.3f}  "
                              "{s_per_step:.2f} s/step",
             "": "step {step:6d}  loss {total:.4f}  kl {kl:.4f}  D {d:.4f}  se3 {se3:.4f}  depth {depth:.4f}  "

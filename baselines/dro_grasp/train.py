@@ -30,7 +30,7 @@ import torch
 from baselines.dro_grasp import checkpoint
 from baselines.dro_grasp.config import DROConfig, DROTrainConfig
 from baselines.dro_grasp.data import DROBatch, DROSampler
-from baselines.dro_grasp.losses import drop_nan_gradients, pretrain_loss, training_losses
+from baselines.dro_grasp.losses import d_loss, drop_nan_gradients, pretrain_loss, training_losses
 from baselines.dro_grasp.network import build_model
 from ggn_bench.api import TrainingLoop, TrainingSet, TrainResult, read_log
 
@@ -143,7 +143,15 @@ class DROTrainer(TrainingLoop):
             return {}
         self.model.eval()
         gen = torch.Generator().manual_seed(_seed(self.cfg.seed, 1))
-        rows = [self.batch_losses(self.val_sampler.sample(self.mcfg.batch_size, gen), gen)
-                for _ in range(self.cfg.val_batches)]
+        prior_gen = torch.Generator().manual_seed(_seed(self.cfg.seed, 2))  # gen's draws stay as they were
+        rows, d_prior = [], []
+        for _ in range(self.cfg.val_batches):
+            batch = self.val_sampler.sample(self.mcfg.batch_size, gen)
+            rows.append(self.batch_losses(batch, gen))
+            d_prior.append(float(d_loss(self.model(batch.robot_pc, batch.object_pc, generator=prior_gen)["D"],
+                                        batch.D_gt)))
         self.model.train()
-        return {f"val_{k}": float(np.mean([float(r[k]) for r in rows])) for k in TERMS}
+        # val_d_prior: D's error with z drawn from the prior, as at inference; what it exceeds val_d
+        # (z from the posterior) by is what the latent carries about the grasp (0: a collapsed latent)
+        return {f"val_{k}": float(np.mean([float(r[k]) for r in rows])) for k in TERMS} | {
+            "val_d_prior": float(np.mean(d_prior))}

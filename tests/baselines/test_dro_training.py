@@ -148,6 +148,25 @@ def test_pretraining_steps_then_stage_two(tmp_path, tiny_set, hands) -> None:
     assert any(not torch.equal(before[k], v) for k, v in tr.model.robot_encoder.state_dict().items())
 
 
+def test_the_held_out_d_with_a_prior_latent_says_whether_the_latent_is_used(tmp_path, tiny_set, hands) -> None:
+    """val_d_prior is D's held-out error with z from the prior: equal to val_d (z from the
+    posterior) when D ignores z, above it when D leans on a z that the prior does not give."""
+    tr = _trainer(tmp_path, tiny_set, hands)
+    z_columns = slice(TINY.emb_dim, TINY.emb_dim + TINY.latent_dim)  # a_i = [feature | z]
+    kernel = tr.model.kernel
+    with torch.no_grad():
+        for w in (kernel.first_weight_a, kernel.first_weight_b):
+            w[:, z_columns] = 0.0
+    blind = tr.validation_loss()
+    assert blind["val_d_prior"] == pytest.approx(blind["val_d"], rel=1e-6)
+    with torch.no_grad():
+        for w in (kernel.first_weight_a, kernel.first_weight_b):
+            w[:, z_columns] = 5.0 * torch.randn(w[:, z_columns].shape, generator=torch.Generator().manual_seed(0))
+    leaning = tr.validation_loss()
+    assert abs(leaning["val_d_prior"] - leaning["val_d"]) > 0.01 * leaning["val_d"]
+    assert tr.validation_loss() == leaning  # the same draws every time
+
+
 def test_a_nan_gradient_is_dropped(tmp_path, tiny_set, hands) -> None:
     """Upstream drops a parameter's NaN gradient for the step (module.py:96-103); the others update."""
     tr = _trainer(tmp_path, tiny_set, hands)
