@@ -19,8 +19,7 @@
 # or GGN_SHARED_DATA).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 
 GRASPS="${GRASPS:-20}"
 GENDEX_GRASPS="${GENDEX_GRASPS:-10}"

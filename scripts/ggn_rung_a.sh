@@ -22,8 +22,7 @@ MINUTES="${MINUTES:-25}"
 # bf16 pays only on a CPU with bf16 units (steps 0-4,871 ran with it); an AVX2-only CPU emulates
 # it about 6x slower than fp32, so it is opt-in: BF16=1
 PRECISION=(); [[ "${BF16:-0}" == 1 ]] && PRECISION=(--bf16)
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 ggn-bench train graspgraphnet "${DATA[@]}" --hands allegro --out runs/rung-a-endpoint \
   --state-dir training-state/graspgraphnet/rung-a-endpoint --steps "$STEPS" --val-objects 0 "${PRECISION[@]}" \
   --objects-per-batch 5 --grasps-per-object 32 --log-every 50 --threads 1 --max-minutes "$MINUTES" \

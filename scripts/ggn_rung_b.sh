@@ -30,8 +30,7 @@
 # rung-b-cycle; state, model and curve as for margin.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 STEPS="${STEPS:-20000}"
 MINUTES="${MINUTES:-60}"
 THREADS="${THREADS:-1}"

@@ -28,8 +28,7 @@
 # (GGN_GSO_DIR / GGN_CMAP_DIR, or GGN_SHARED_DATA).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 
 V3="${V3:?give the v3 checkpoint: V3=runs/.../model.pt}"
 V2="${V2:-}"  # empty: the shipped checkpoint (v2 until v3 ships; give v2's file once it has)

@@ -21,8 +21,7 @@ OUT="${OUT:-datasets/v3}"
 WORKERS="${WORKERS:-2}"
 COMMIT="${COMMIT:-0}"
 COMMIT_EVERY_S="${COMMIT_EVERY_S:-3600}"
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 STATS=results/training-set/v3/stats.json
 
 snapshot() {  # stats of what is there now, and (COMMIT=1) a commit of exactly the set's paths

@@ -12,8 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 METHOD="$1" STATE="$2" HANDS="$3"; shift 3
 MINUTES="${MINUTES:-50}"
-SHARED="${GGN_SHARED_DATA:-../shared/data}"
-export GGN_GSO_DIR="${GGN_GSO_DIR:-$SHARED/objects/gso}" GGN_CMAP_DIR="${GGN_CMAP_DIR:-$SHARED/objects/cmap}"
+. scripts/lib/data_env.sh
 mkdir -p "$STATE"
 if [[ ! -f "$STATE/pairs.txt" ]]; then
   for h in ${HANDS//,/ }; do ls datasets/v3/grasps/"$h"/*.parquet; done | LC_ALL=C sort > "$STATE/pairs.txt"
