@@ -12,12 +12,13 @@ from pathlib import Path
 from typing import Annotated
 
 from baselines.dro_grasp.config import DROTrainConfig
-from ggn_bench.api import COUNT, STEPS, TrainOptions, number_option, train_options
+from ggn_bench.api import COUNT, STEPS, Range, TrainOptions, number_option, train_options
 
 __all__ = ["DEFAULTS", "DROTrainConfig", "train_command"]
 
 # the option defaults below are read from here, so the CLI and the dataclass cannot disagree
 DEFAULTS = DROTrainConfig()
+NATS = Range(0, unit="nats")
 
 
 # one progress line per log record: held-out, stage 1 or stage 2
@@ -38,12 +39,16 @@ def train_command(
         DEFAULTS.pretrain_steps),
     val_batches: Annotated[int, number_option("--val-batches", range=COUNT, help=(
         "Held-out batches per validation."))] = DEFAULTS.val_batches,
+    kl_free_bits: Annotated[float, number_option("--kl-free-bits", range=NATS, help=(
+        "Nats per sample the KL term leaves uncharged (free bits; 0: upstream's loss, whose latent collapses)."))] = (
+        DEFAULTS.kl_free_bits),
 ) -> None:
     """Train the DRO-Grasp baseline (stage 2: KL + D + SE(3) + depth) on annotated grasps."""
     from baselines.dro_grasp.train import DROTrainer
     from ggn_bench.api import progress_lines, run_and_report
 
-    cfg = DROTrainConfig.from_cli(**opts.settings, batch=batch, pretrain_steps=pretrain_steps, val_batches=val_batches)
+    cfg = DROTrainConfig.from_cli(**opts.settings, batch=batch, pretrain_steps=pretrain_steps, val_batches=val_batches,
+                                  kl_free_bits=kl_free_bits)
     trainer = DROTrainer(cfg)
     run_and_report(trainer, opts.resume, progress_lines(PROGRESS),
                    f"DRO-Grasp ({trainer.budget}); batch {trainer.mcfg.batch_size}")

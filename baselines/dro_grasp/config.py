@@ -178,6 +178,10 @@ class DROTrainConfig(RunConfig):
     budget: str = "cpu"  # cpu (cpu_budget()) or full (upstream sizes)
     batch: int | None = None  # samples per step; None: the budget's batch_size (upstream 8)
     pretrain_steps: int = 0  # stage-1 contrastive steps before stage 2 (0: skipped)
+    # free bits (Kingma et al. 2016): nats per sample the KL term does not charge, spread evenly
+    # over the latent's dimensions (each dimension's batch-mean KL counts as at least its share);
+    # 0 is upstream's loss, whose latent collapses (docs/baselines.md, the v3 retrain)
+    kl_free_bits: float = 0.0
     val_batches: int = 4  # held-out batches per validation
 
     resume_free: ClassVar[frozenset[str]] = RESUME_FREE | {"steps"}
@@ -186,14 +190,19 @@ class DROTrainConfig(RunConfig):
         super().__post_init__()
         if self.steps < 0 or self.pretrain_steps < 0 or (self.batch is not None and self.batch < 1):
             raise GGNError("--steps and --pretrain-steps must be >= 0 and --batch >= 1")
+        if not self.kl_free_bits >= 0:
+            raise GGNError(f"--kl-free-bits {self.kl_free_bits}: must be >= 0 (nats per sample)")
 
     def model_config(self, base: DROConfig | None = None) -> DROConfig:
         """The budget's DROConfig (or ``base``) for this run, every departure from upstream listed."""
-        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.pretrain_steps, self.seed)
+        return adapt_config(base or BUDGETS[self.budget](), self.batch, self.pretrain_steps, self.seed,
+                            self.kl_free_bits)
 
 
-def adapt_config(base: DROConfig, batch: int | None, pretrain_steps: int, seed: int) -> DROConfig:
-    """``base`` with the run's batch, seed and pretraining switch, and their deviations."""
+def adapt_config(base: DROConfig, batch: int | None, pretrain_steps: int, seed: int,
+                 kl_free_bits: float = 0.0) -> DROConfig:
+    """``base`` with the run's batch, seed and pretraining switch, and their deviations (the
+    free bits are the loss's, given to it by the trainer; here only their deviation)."""
     b = base.batch_size if batch is None else int(batch)
     devs = list(base.deviations)
     devs.append(f"one process, effective batch {b} (upstream {UPSTREAM_BATCH} per GPU x {UPSTREAM_GPUS} GPUs "
@@ -204,5 +213,9 @@ def adapt_config(base: DROConfig, batch: int | None, pretrain_steps: int, seed: 
     else:
         devs.append("stage-1 contrastive pretraining skipped: the robot encoder is trained end to end in "
                     "stage 2 (detach_robot_encoder False; upstream pretrains it and detaches its output)")
+    if kl_free_bits > 0:
+        devs.append(f"KL free bits: {kl_free_bits:g} nats per sample ({kl_free_bits / base.latent_dim:.4g} per latent "
+                    f"dimension, on its batch mean) are not charged; upstream charges every nat, and its latent "
+                    f"collapses")
     return base.replace(batch_size=b, seed=int(seed), detach_robot_encoder=pretrain_steps > 0,
                         deviations=tuple(devs))

@@ -39,10 +39,18 @@ ARCCOS_GRAD_EPS = 1e-6
 # ----------------------------------------------------------------------------- stage 2 terms
 
 
-def kl_loss(mu: Tensor, logvar: Tensor) -> Tensor:
+def kl_loss(mu: Tensor, logvar: Tensor, free_bits: float = 0.0) -> Tensor:
     """KL(q || N(0, I)) summed over batch *and* latent dims, then pseudo-Huber sqrt(1 + x^2) - 1
-    (``module.py:56-58``; the sum, not a mean, is upstream's and sets the 0.01 weight's scale)."""
-    kl = -0.5 * torch.sum(1 + logvar - mu.pow(2) - logvar.exp())
+    (``module.py:56-58``; the sum, not a mean, is upstream's and sets the 0.01 weight's scale).
+
+    ``free_bits`` > 0 (not upstream; Kingma et al. 2016): nats per sample left uncharged, each
+    latent dimension's batch-mean KL counted as at least ``free_bits / dims``, so a dimension that
+    carries less than its share costs nothing and gets no pull towards the prior."""
+    per_dim = -0.5 * (1 + logvar - mu.pow(2) - logvar.exp())  # (B, L)
+    if free_bits > 0:
+        kl = per_dim.shape[0] * per_dim.mean(dim=0).clamp(min=free_bits / per_dim.shape[1]).sum()
+    else:
+        kl = per_dim.sum()
     return torch.sqrt(1 + kl.pow(2)) - 1
 
 
@@ -139,8 +147,8 @@ def depth_loss(points: Tensor, object_points: Tensor, object_normals: Tensor) ->
 
 def training_losses(out: dict[str, Tensor | None], *, D_gt: Tensor, object_pc: Tensor,
                     target_robot_pc: Tensor, link_points: Tensor, link_index: Tensor, n_links: int,
-                    surface_points: Tensor, surface_normals: Tensor, cfg: DROConfig
-                    ) -> dict[str, Tensor]:
+                    surface_points: Tensor, surface_normals: Tensor, cfg: DROConfig,
+                    kl_free_bits: float = 0.0) -> dict[str, Tensor]:
     """The stage-2 loss of ``module.py:33-90``: weighted KL + D + SE(3) + depth, and their sum.
 
     ``out`` is :meth:`DROGraspNet.forward`'s dict; ``object_pc`` (B, M, 3) the network's object
@@ -148,7 +156,8 @@ def training_losses(out: dict[str, Tensor | None], *, D_gt: Tensor, object_pc: T
     whose link fits are the SE(3) targets; ``link_points``/``link_index`` the robot points in
     their link frames and their links; ``surface_points``/``surface_normals`` (B, M', 3) the
     object's fixed points with outward normals for the depth term.  Returned terms are weighted
-    (as upstream logs them); ``kl`` is 0 when ``out`` has no posterior.
+    (as upstream logs them); ``kl`` is 0 when ``out`` has no posterior; ``kl_free_bits``:
+    :func:`kl_loss`.
     """
     D = out["D"]
     assert D is not None
@@ -163,7 +172,7 @@ def training_losses(out: dict[str, Tensor | None], *, D_gt: Tensor, object_pc: T
     zero = D.new_zeros(())
     mu, logvar = out.get("mu"), out.get("logvar")
     terms = {
-        "kl": cfg.loss_kl_weight * kl_loss(mu, logvar) if mu is not None and logvar is not None else zero,
+        "kl": cfg.loss_kl_weight * kl_loss(mu, logvar, kl_free_bits) if mu is not None and logvar is not None else zero,
         "d": cfg.loss_d_weight * d_loss(D, D_gt.to(D.dtype)),
         "se3": cfg.loss_se3_weight * se3_loss(T_pred, T_gt, valid),
         "depth": cfg.loss_depth_weight * depth_loss(rigid, surface_points, surface_normals),

@@ -75,6 +75,16 @@ class DROTrainer(TrainingLoop):
         return self.cfg.pretrain_steps + self.cfg.steps
 
     # ---- hooks of the shared loop --------------------------------------------------------------------
+    def warm_start(self) -> dict[str, Any] | None:
+        """As the shared loop's; and a source run that is past the same stage-1 pretraining has
+        done this run's stage 1: the run starts at stage 2 (step ``pretrain_steps``) from its
+        weights, so a stage-2 setting (``kl_free_bits``) is tried without pretraining again."""
+        doc = super().warm_start()
+        pre = self.cfg.pretrain_steps
+        if doc is not None and pre and doc.get("train_config", {}).get("pretrain_steps") == pre and doc["step"] >= pre:
+            self.step = pre
+        return doc
+
     def training_state(self) -> dict[str, Any]:
         state = {"optimizer": self.opt.state_dict(), "generator": self.gen.get_state()}
         if self.pre_opt is not None:
@@ -100,7 +110,7 @@ class DROTrainer(TrainingLoop):
         return training_losses(out, D_gt=batch.D_gt, object_pc=batch.object_pc, target_robot_pc=batch.target_pc,
                                link_points=batch.link_points, link_index=batch.link_index, n_links=batch.n_links,
                                surface_points=batch.surface_points, surface_normals=batch.surface_normals,
-                               cfg=self.mcfg)
+                               cfg=self.mcfg, kl_free_bits=self.cfg.kl_free_bits)
 
     def optimise(self) -> dict[str, float]:
         """One optimiser step (stage 1 while ``step < pretrain_steps``, else stage 2)."""

@@ -214,15 +214,18 @@ class Trainer:
         self.step = int(doc["step"])
         return True
 
-    def warm_start(self) -> None:
-        """``init_from``: another run's weights (more steps, more data), not its optimiser."""
+    def warm_start(self) -> dict[str, Any] | None:
+        """``init_from``: another run's weights (more steps, more data, another loss setting), not
+        its optimiser; the checkpoint read (None without ``init_from``). The model configs must
+        agree but for their ``deviations``, which record the settings, not the network."""
         if not self.cfg.init_from:
-            return
+            return None
         path = Path(self.cfg.init_from)
         doc = self.read_checkpoint(path)
-        if doc.get(self.config_key) != self.checkpoint_header()[self.config_key]:
+        if _network(doc.get(self.config_key)) != _network(self.checkpoint_header()[self.config_key]):
             raise GGNError(f"{path}: --init-from needs a checkpoint of the same model config")
         self.model.load_state_dict(doc["model"])
+        return doc
 
     # ---- the loop -----------------------------------------------------------------------------------
     def train_step(self) -> dict[str, float]:
@@ -296,3 +299,8 @@ class Trainer:
             export_without_training_state(doc, self.paths.best)
         self.paths.summary.write_text(json.dumps(summary, indent=2))
         self.after_checkpoint()
+
+
+def _network(config: Any) -> Any:
+    """A model config without its ``deviations`` (what --init-from compares)."""
+    return {k: v for k, v in config.items() if k != "deviations"} if isinstance(config, dict) else config

@@ -192,6 +192,21 @@ def test_kl_and_safe_arccos() -> None:
     assert bool(torch.isfinite(x.grad).all())
 
 
+def test_free_bits_leave_a_dimension_below_its_share_uncharged() -> None:
+    """Each dimension's batch-mean KL counts as at least free_bits / dims: below that a dimension
+    is neither charged nor pulled to the prior; above it for every dimension, the loss is upstream's."""
+    g = torch.Generator().manual_seed(0)
+    small = (0.05 * torch.randn(6, 4, generator=g)).requires_grad_(True)  # KL about 1e-3 a dimension
+    losses.kl_loss(small, torch.zeros(6, 4), free_bits=1.0).backward()
+    assert small.grad.abs().max() == 0.0
+    assert losses.kl_loss(small, torch.zeros(6, 4), free_bits=1.0).item() == pytest.approx(math.sqrt(1 + 36) - 1)
+    big, logvar = 3.0 + torch.randn(6, 4, generator=g), 0.1 * torch.randn(6, 4, generator=g)  # KL >= 2 a dimension
+    assert losses.kl_loss(big, logvar, free_bits=1.0).item() == pytest.approx(losses.kl_loss(big, logvar).item())
+    mixed = torch.cat([small.detach(), big], dim=1).requires_grad_(True)
+    losses.kl_loss(mixed, torch.zeros(6, 8), free_bits=2.0).backward()  # a share of 0.25 nats
+    assert mixed.grad[:, :4].abs().max() == 0.0 and mixed.grad[:, 4:].abs().min() > 0
+
+
 def test_infonce_reproduces_the_class_axis_dim_1_quirk() -> None:
     torch.manual_seed(0)
     B, N = 2, 12

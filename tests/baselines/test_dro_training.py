@@ -167,6 +167,33 @@ def test_the_held_out_d_with_a_prior_latent_says_whether_the_latent_is_used(tmp_
     assert tr.validation_loss() == leaning  # the same draws every time
 
 
+def test_a_warm_start_past_pretraining_begins_at_stage_two_with_free_bits(tmp_path, tiny_set, hands) -> None:
+    """--init-from a run that did the same stage 1 skips it (the run begins at step pretrain_steps
+    from the source's weights); --kl-free-bits is a stage-2 setting, recorded as a deviation."""
+    tiny = dataclasses.replace(TINY, pretrain_batch_size=4)
+    source = DROTrainer(tiny_run_config(tmp_path / "a", steps=2, pretrain_steps=2), tiny_set, hands, model_config=tiny)
+    source.run()
+    fork = DROTrainer(tiny_run_config(tmp_path / "b", steps=3, pretrain_steps=2, kl_free_bits=4.0,
+                                      init_from=str(tmp_path / "a" / "last.pt")), tiny_set, hands, model_config=tiny)
+    assert fork.step == 2
+    a, b = source.model.state_dict(), fork.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    fork.run()
+    rows = [r for r in read_log(tmp_path / "b" / "log.jsonl") if "stage" in r]
+    assert fork.step == 5 and {r["stage"] for r in rows} == {2} and not any("pretrain_loss" in r for r in rows)
+    devs = DROConfig.from_dict(read_checkpoint(tmp_path / "b" / "last.pt")["dro_config"]).deviations
+    assert any(d.startswith("KL free bits: 4 nats per sample") for d in devs)
+    fresh = DROTrainer(tiny_run_config(tmp_path / "c", steps=1, pretrain_steps=3,
+                                       init_from=str(tmp_path / "a" / "last.pt")), tiny_set, hands, model_config=tiny)
+    assert fresh.step == 0  # another stage 1: it is run
+
+
+def test_free_bits_must_be_a_non_negative_number(tmp_path) -> None:
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(GGNError, match="kl-free-bits"):
+            tiny_run_config(tmp_path, kl_free_bits=bad)
+
+
 def test_a_nan_gradient_is_dropped(tmp_path, tiny_set, hands) -> None:
     """Upstream drops a parameter's NaN gradient for the step (module.py:96-103); the others update."""
     tr = _trainer(tmp_path, tiny_set, hands)
