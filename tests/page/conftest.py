@@ -1,4 +1,5 @@
-"""One small page for the page tests: the committed reference runs, cut to proc40 objects.
+"""One small page for the page tests: the committed reference runs, cut to proc40 objects and
+stripped of grasp metrics.
 
 The proc40 objects need no shared data and build in about a second each (the mug, which
 takes seven, is left out); two hands and three objects give 12 drill-downs.
@@ -12,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from ggn_bench.metrics.columns import missing_metrics
 from ggn_bench.report.cli import PageRequest
 from ggn_bench.store import RunMeta, find_runs, load_results
 
@@ -35,6 +37,10 @@ def reference_subset() -> tuple[pd.DataFrame, dict[str, RunMeta], list[Path]]:
     runs = find_runs([REFERENCE])
     df, metas = load_results(runs)
     df = df[df["hand"].isin(HANDS) & df["object"].isin(OBJECTS)].reset_index(drop=True)
+    # without grasp metrics (runs made before them have none; the metrics test adds its own),
+    # so that what the page shows does not depend on which reference run was made when
+    for column, missing in missing_metrics().items():
+        df[column] = missing
     return df, metas, runs
 
 

@@ -70,7 +70,9 @@ def test_every_report_table_is_on_the_page_with_rate_cells_coloured(built_page, 
                      built_page.text)
     assert cell is not None
     assert cell.group(1) == "hsl(112,60%,80%)" and cell.group(2) == "95% Wilson interval 78.7-98.2 % (28 of 30 trials)"
-    assert 'style="background:hsl(0,60%,80%)"' in built_page.text  # graspgraphnet on barrett: 0/10 sphere
+    # graspgraphnet on barrett over the same objects: 5 + 5 + 4 of 30, a hue that far towards red
+    low = re.search(r'<td class="rate" style="background:([^"]+)" title="[^"]+">46.67 \(14/30\)</td>', built_page.text)
+    assert low is not None and low.group(1) == "hsl(56,60%,80%)"
 
 
 def test_links_resolve_and_every_pair_has_a_drill_down(built_page, page) -> None:
