@@ -12,8 +12,12 @@
 #                 v3's data, ggn-bench train graspgraphnet --no-cross-attention / --no-world-edges /
 #                 --direct-regression).
 #
-#   V3=runs/rung-b/model.pt MINUTES=60 nice -n 8 scripts/graspgraphnet_report_v3.sh
-#   V3=... V2=path/to/v2.pt GRASPS=20 WORKERS=2 scripts/graspgraphnet_report_v3.sh
+#   V2=runs/v2/graspgraphnet.pt MINUTES=60 nice -n 8 scripts/graspgraphnet_report_v3.sh
+#   V2=... [V3=path/to/v3.pt] GRASPS=20 WORKERS=2 scripts/graspgraphnet_report_v3.sh
+#
+# v3 is the shipped checkpoint (V3 empty), so its rows are the method's default-options runs:
+# the report pairs them with every other method, and the other graspgraphnet rows (v2, refine,
+# K, the ablations) are its variants. v2's file: git show 33bdc44:ggn_bench/graspgraphnet/checkpoints/graspgraphnet.pt
 #
 # The report takes several sessions, so it is made in stretches of at most MINUTES (0: no limit)
 # whose runs are committed (scripts/lib/stretch.sh): each run is packed into $ARCHIVES/PART/ after
@@ -22,7 +26,8 @@
 # baselines report (`heuristic`, `dro_grasp`, `tro_grasp`, and v2 while it is the shipped
 # checkpoint: the same objects, grasps and seed) live in that report's archives
 # (SHARED_ARCHIVES, default results/baselines-report/v3/archives) and are read from and packed
-# back there, never simulated twice. The rows come in the order the report needs them most, so a
+# back there, never simulated twice (those not made there yet are run STRETCH_SHARED=1, which
+# packs them there from the start). The rows come in the order the report needs them most, so a
 # stretch that ends early leaves the comparison with `heuristic` done first. When V3 changes,
 # its run ids change: delete its old archives. bench40 needs the reference objects
 # (GGN_GSO_DIR / GGN_CMAP_DIR, or GGN_SHARED_DATA).
@@ -30,8 +35,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib/data_env.sh
 
-V3="${V3:?give the v3 checkpoint: V3=runs/.../model.pt}"
-V2="${V2:-}"  # empty: the shipped checkpoint (v2 until v3 ships; give v2's file once it has)
+V3="${V3:-}"  # empty: the shipped checkpoint (v3 since 2026-12-24)
+V2="${V2:?give the v2 checkpoint file (the shipped one is v3): V2=runs/v2/graspgraphnet.pt}"
 GRASPS="${GRASPS:-20}"
 ABLATION_GRASPS="${ABLATION_GRASPS:-10}"
 WORKERS="${WORKERS:-2}"
@@ -40,7 +45,7 @@ RUNS="${RUNS:-runs/report-v3}"
 REPORT="${REPORT:-results/graspgraphnet-report/v3}"
 BASE="barrett,allegro,shadow"
 ALL="$BASE,allegro_wo_f1,allegro_wo_f2,allegro_wo_f3,shadow_wo_f1,shadow_wo_f2,shadow_wo_f3,shadow_wo_f4"
-for f in "$V3" ${V2:+"$V2"} ${LEAP_CHECKPOINT:+"$LEAP_CHECKPOINT"} ${NO_XATTN_CHECKPOINT:+"$NO_XATTN_CHECKPOINT"} \
+for f in ${V3:+"$V3"} "$V2" ${LEAP_CHECKPOINT:+"$LEAP_CHECKPOINT"} ${NO_XATTN_CHECKPOINT:+"$NO_XATTN_CHECKPOINT"} \
          ${NO_WORLD_CHECKPOINT:+"$NO_WORLD_CHECKPOINT"} ${DIRECT_CHECKPOINT:+"$DIRECT_CHECKPOINT"}; do
   [[ -f "$f" ]] || { echo "graspgraphnet_report_v3.sh: $f: no such checkpoint" >&2; exit 2; }
 done
@@ -50,25 +55,30 @@ ARCHIVES="${ARCHIVES:-$REPORT/archives}"
 SHARED_ARCHIVES="${SHARED_ARCHIVES-results/baselines-report/v3/archives}"
 . scripts/lib/stretch.sh
 stretch_unpack bench40 leap ablations
-v2_opts=(); [[ -n "$V2" ]] && v2_opts=(--opt checkpoint="$V2")
+v2_opts=(--opt checkpoint="$V2")
+# v3's rows are the baselines report's `graspgraphnet` rows when v3 is the shipped checkpoint
+V3_SHARED=0; [[ -z "$V3" ]] && V3_SHARED=1
 
 stretch() {
-  local v3=(--opt checkpoint="$V3") k pair flag ckpt
-  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v3[@]}" || return 1
-  stretch_run bench40 "$ALL" heuristic "$GRASPS" || return 1
-  stretch_run leap leap graspgraphnet "$GRASPS" "${v3[@]}" --opt allow_unseen_hands=true || return 1
-  stretch_run leap leap heuristic "$GRASPS" || return 1
+  local v3=() k pair flag ckpt
+  [[ -n "$V3" ]] && v3=(--opt checkpoint="$V3")
+  STRETCH_SHARED=$V3_SHARED stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" ${v3[@]+"${v3[@]}"} || return 1
+  STRETCH_SHARED=1 stretch_run bench40 "$ALL" heuristic "$GRASPS" || return 1
+  STRETCH_SHARED=$V3_SHARED stretch_run leap leap graspgraphnet "$GRASPS" ${v3[@]+"${v3[@]}"} \
+    --opt allow_unseen_hands=true || return 1
+  STRETCH_SHARED=1 stretch_run leap leap heuristic "$GRASPS" || return 1
   if [[ -n "${LEAP_CHECKPOINT:-}" ]]; then
     stretch_run leap leap graspgraphnet "$GRASPS" --opt checkpoint="$LEAP_CHECKPOINT" || return 1
   fi
   stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v2_opts[@]}" || return 1
-  stretch_run bench40 "$ALL" dro_grasp "$GRASPS" || return 1
-  stretch_run bench40 "$ALL" tro_grasp "$GRASPS" || return 1
-  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" "${v3[@]}" --opt refine=true || return 1
+  STRETCH_SHARED=1 stretch_run bench40 "$ALL" dro_grasp "$GRASPS" || return 1
+  STRETCH_SHARED=1 stretch_run bench40 "$ALL" tro_grasp "$GRASPS" || return 1
+  stretch_run bench40 "$ALL" graspgraphnet "$GRASPS" ${v3[@]+"${v3[@]}"} --opt refine=true || return 1
   for k in 3 1 10; do  # K = 3 again at the ablations' grasp count: every row there is paired with it
-    stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" "${v3[@]}" --opt steps="$k" || return 1
+    stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" ${v3[@]+"${v3[@]}"} --opt steps="$k" || return 1
   done
-  stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" "${v3[@]}" --opt static_world_edges=true || return 1
+  stretch_run ablations "$BASE" graspgraphnet "$ABLATION_GRASPS" ${v3[@]+"${v3[@]}"} \
+    --opt static_world_edges=true || return 1
   for pair in "no_cross_attention:${NO_XATTN_CHECKPOINT:-}" "no_world_edges:${NO_WORLD_CHECKPOINT:-}" \
               "direct_regression:${DIRECT_CHECKPOINT:-}"; do
     flag="${pair%%:*}" ckpt="${pair#*:}"

@@ -78,3 +78,38 @@ def test_a_part_without_runs_is_not_reported(tmp_path: Path, runs: tuple[Path, P
     done = stretch(tmp_path, "stretch_report bench40 leap")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "report" / "bench40.md").is_file() and not (tmp_path / "report" / "leap.md").exists()
+
+
+def fake_ggn_bench(tmp_path: Path) -> Path:
+    """A `ggn-bench` that writes one pair into the run named by FAKE_RUN (run) and logs where each
+    run is packed (pack), so the script's bookkeeping is tested without simulating."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    script = bin_dir / "ggn-bench"
+    script.write_text("""#!/usr/bin/env bash
+set -euo pipefail
+cmd="$1"; shift
+if [[ "$cmd" == run ]]; then
+  while (( $# )); do [[ "$1" == --out ]] && out="$2"; shift; done
+  mkdir -p "$out/$FAKE_RUN/chunks/allegro" && echo '{}' > "$out/$FAKE_RUN/meta.json"
+  touch "$out/$FAKE_RUN/chunks/allegro/proc40~obj0.parquet"
+elif [[ "$cmd" == pack ]]; then
+  echo "$(basename "$1") -> $3" >> "$PACK_LOG"
+fi
+""")
+    script.chmod(0o755)
+    return bin_dir
+
+
+def test_a_row_marked_shared_packs_its_new_run_into_the_shared_archives(tmp_path: Path) -> None:
+    bin_dir, log = fake_ggn_bench(tmp_path), tmp_path / "packs.log"
+    script = ("FAKE_RUN=heuristic-new STRETCH_SHARED=1 stretch_run bench40 allegro heuristic 1; "
+              "FAKE_RUN=ggn-own stretch_run bench40 allegro ggn 1")
+    done = stretch(tmp_path, f'PATH="{bin_dir}:$PATH"; {script}', SHARED_ARCHIVES=str(tmp_path / "shared"),
+                   PACK_LOG=str(log))
+    assert done.returncode == 0, done.stderr
+    packs = log.read_text().splitlines()
+    # the second row packs every run of the part again: the shared one stays in its home
+    assert packs == [f"heuristic-new -> {tmp_path / 'shared' / 'bench40'}",
+                     f"ggn-own -> {tmp_path / 'own' / 'bench40'}",
+                     f"heuristic-new -> {tmp_path / 'shared' / 'bench40'}"]
