@@ -23,8 +23,8 @@
 # whose runs are committed (scripts/lib/stretch.sh): each run is packed into $ARCHIVES/PART/ after
 # every row and when the stretch ends, and unpacked into $RUNS/PART/ at the start, where `ggn-bench
 # run` resumes it pair by pair; commit $ARCHIVES after each stretch. The rows it shares with the
-# baselines report (`heuristic`, `dro_grasp`, `tro_grasp`, and v2 while it is the shipped
-# checkpoint: the same objects, grasps and seed) live in that report's archives
+# baselines report (`heuristic`, `dro_grasp`, `tro_grasp`, and v3 as the shipped checkpoint, on
+# bench40 and LEAP: the same objects, grasps and seed) live in that report's archives
 # (SHARED_ARCHIVES, default results/baselines-report/v3/archives) and are read from and packed
 # back there, never simulated twice (those not made there yet are run STRETCH_SHARED=1, which
 # packs them there from the start). The rows come in the order the report needs them most, so a
